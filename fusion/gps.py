@@ -31,10 +31,12 @@ MIN_SIGMA_M = 0.05
 TWO_D_SIGMA_UP_M = 1000.0
 
 
-@dataclass(frozen=True)
+@dataclass
 class GpsTrack:
     """N usable fixes: t [s] (time of validity), enu (N×3) [m] in the world ENU frame, sigma (N×3)
-    1-σ per axis [m] (eph, eph, epv), and the geodetic origin {latitude, longitude, altitude}."""
+    1-σ per axis [m] (eph, eph, epv), and the geodetic origin {latitude, longitude, altitude}.
+
+    Online, fixes are added one at a time with `append_fix` (`GpsTrack.empty(origin, latency)` to start)."""
 
     t: np.ndarray
     enu: np.ndarray
@@ -48,6 +50,23 @@ class GpsTrack:
     def covariance(self, i: int) -> np.ndarray:
         """3×3 ENU covariance [m²] of fix i."""
         return np.diag(self.sigma[i] ** 2)
+
+    @classmethod
+    def empty(cls, origin: dict[str, float], latency_s: float = 0.0) -> GpsTrack:
+        return cls(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), dict(origin), float(latency_s))
+
+    def append_fix(self, fix: GpsFix, min_fix_type: int = 2) -> str | None:
+        """Add one fix as `load_gps` would keep it; returns why it was dropped (None if kept)."""
+        _kept, dropped = select_fixes([fix], min_fix_type)
+        if not dropped and len(self.t) and not fix.t > self.t[-1]:
+            dropped = [("timestamp not increasing", f"t={fix.t:.9f} after t={self.t[-1]:.9f}")]
+        if dropped:
+            return f"{dropped[0][0]} ({dropped[0][1]})"
+        enu = to_enu([fix.latitude_deg], [fix.longitude_deg], [fix.altitude_m], self.origin)
+        self.t = np.append(self.t, float(fix.t))
+        self.enu = np.vstack([self.enu, enu])
+        self.sigma = np.vstack([self.sigma, fix_sigmas([fix])])
+        return None
 
 
 @dataclass
@@ -78,6 +97,12 @@ def to_enu(lat_deg, lon_deg, alt_m, origin: dict[str, float]) -> np.ndarray:
                                    np.asarray(alt_m, dtype=float), origin["latitude"], origin["longitude"],
                                    origin["altitude"])
     return np.column_stack([np.atleast_1d(e), np.atleast_1d(n), np.atleast_1d(u)])
+
+
+def fix_sigmas(fixes: list[GpsFix]) -> np.ndarray:
+    """Per-axis 1-σ [m] (N×3: eph, eph, epv) of fixes, floored; a 2-D fix's vertical is unmeasured."""
+    return np.maximum(np.array([[f.eph_m, f.eph_m, f.epv_m if f.fix_type >= 3 else TWO_D_SIGMA_UP_M]
+                                for f in fixes], dtype=float).reshape(-1, 3), MIN_SIGMA_M)
 
 
 def select_fixes(fixes: list[GpsFix], min_fix_type: int = 2) -> tuple[list[GpsFix], list[tuple[str, str]]]:
@@ -126,8 +151,7 @@ def load_gps(reader: EurocReader, min_fix_type: int = 2) -> tuple[GpsTrack, GpsR
                   "altitude": kept[0].altitude_m}
         report.origin_source = f"first usable fix (t={kept[0].t:.3f} s)"
     enu = to_enu([f.latitude_deg for f in kept], [f.longitude_deg for f in kept], [f.altitude_m for f in kept], origin)
-    sigma = np.maximum(np.array([[f.eph_m, f.eph_m, f.epv_m if f.fix_type >= 3 else TWO_D_SIGMA_UP_M]
-                                 for f in kept]), MIN_SIGMA_M)
+    sigma = fix_sigmas(kept)
     track = GpsTrack(np.array([f.t for f in kept]), enu, sigma, origin, reader.gps_latency_s)
     (log.warning if report.dropped else log.info)("%s; ENU origin from %s", report.message(), report.origin_source)
     return track, report

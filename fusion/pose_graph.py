@@ -146,6 +146,9 @@ class GpsVioGraph:
         self.last_bias: tuple[int, float] | None = None  # (bias index j, fix time) of the newest G_j
         self.n_bias = 0
         self._pending_bias: dict[int, np.ndarray] = {}  # initial guesses of bias states not yet in the graph
+        #: R_enu_vio before the GPS alignment (e.g. from the magnetometer); None = identity (yaw unknown)
+        self.heading_guess: gtsam.Rot3 | None = None
+        self._pending_fixes: list[int] = []  # fixes pushed, not yet due (online stepping)
 
     # -- noise models -------------------------------------------------------------------------------------
     def _between_noise(self, k: int) -> gtsam.noiseModel.Base:
@@ -288,15 +291,14 @@ class GpsVioGraph:
             if self.a_guess is None and self.est is not None:  # e.g. a fix just before the VIO's first pose
                 k = int(np.argmin(np.abs(self.vio.t[:self.n_keyframes] - t_f)))
                 if abs(self.vio.t[k] - t_f) <= 2.0 * self.o.match_max_gap_s:
-                    self.a_guess = gtsam.Pose3(gtsam.Rot3(), self.gps.enu[fix] - self.est.atPose3(X(k)).translation())
+                    self.a_guess = self._guess(self.gps.enu[fix], self.est.atPose3(X(k)).translation())
             return
         k, alpha = match
         delta = self.vio.relative(k, alpha)
         self.last_fix_t = t_f
         if not self.aligned:
             if self.a_guess is None:
-                p = self.est.atPose3(X(k)).transformFrom(delta.translation())
-                self.a_guess = gtsam.Pose3(gtsam.Rot3(), self.gps.enu[fix] - p)
+                self.a_guess = self._guess(self.gps.enu[fix], self.est.atPose3(X(k)).transformFrom(delta.translation()))
             self.buffer.append((fix, k, alpha, delta))
             self._try_align()
             self.last_decision = "aligning" if not self.aligned else "used"
@@ -332,6 +334,11 @@ class GpsVioGraph:
         self.history.append((len(self.records) - 1, indices[0], np.concatenate([self.cusum.pos, self.cusum.neg])))
         del self.history[:-HISTORY_FIXES]
         self.last_decision = "used"
+
+    def _guess(self, z: np.ndarray, p_vio: np.ndarray) -> gtsam.Pose3:
+        """The VIO → ENU guess before the alignment: `heading_guess` (or identity) through one fix."""
+        rot = self.heading_guess or gtsam.Rot3()
+        return gtsam.Pose3(rot, np.asarray(z, dtype=float) - rot.rotate(np.asarray(p_vio, dtype=float)))
 
     def _one(self, fix: int, k: int, delta: gtsam.Pose3) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
         return self._gps_factors(fix, k, delta)
@@ -384,31 +391,45 @@ class GpsVioGraph:
         return PoseEstimate(float(self.vio.t[k]), pose.translation(), _quat_wxyz(pose.rotation()), cov,
                             status=status)
 
-    # -- driver -------------------------------------------------------------------------------------------
-    def run(self) -> PoseGraphResult:
-        vio, gps = self.vio, self.gps
-        events: list[tuple[float, int, int]] = [(float(t), 0, k) for k, t in enumerate(vio.t)]
-        for fix in range(len(gps)):
-            after = int(np.searchsorted(vio.t, gps.t[fix], side="left"))
-            if after >= len(vio.t):
-                self.records.append(FixRecord(float(gps.t[fix]), "unmatched"))
-                continue
-            events.append((max(float(gps.t[fix]) + gps.latency_s, float(vio.t[after])), 1, fix))
-        events.sort()
-        causal: list[PoseEstimate] = []
-        pending_output: int | None = None
-        for t, kind, index in events:
-            if pending_output is not None and t > vio.t[pending_output]:
-                if self.a_guess is not None or self.aligned:  # nothing ties the VIO to ENU before the first fix
-                    causal.append(self.output(pending_output))
-                pending_output = None
-            if kind == 0:
-                self.add_keyframe(index)
-                pending_output = index
+    # -- driver (the same stepping offline and online) -----------------------------------------------------
+    def push_fix(self, fix: int) -> None:
+        """Queue fix `fix` of the GPS track; it is used once due: it has arrived (t_f + latency) and the VIO
+        keyframe after t_f exists. Pushing it early is harmless (nothing is used before it is due)."""
+        self._pending_fixes.append(fix)
+
+    def _due(self, fix: int, t_now: float, inclusive: bool) -> bool:
+        t_f = float(self.gps.t[fix])
+        n = self.n_keyframes
+        after = int(np.searchsorted(self.vio.t[:n], t_f, side="left"))
+        if after >= n:
+            return False
+        event = max(t_f + self.gps.latency_s, float(self.vio.t[after]))
+        return event <= t_now if inclusive else event < t_now
+
+    def _use_due_fixes(self, t_now: float, inclusive: bool) -> None:
+        while self._pending_fixes and self._due(self._pending_fixes[0], t_now, inclusive):
+            self.add_fix(self._pending_fixes.pop(0))
+
+    def step_keyframe(self, k: int) -> PoseEstimate | None:
+        """Take VIO keyframe k (already in the VIO track): the fixes due before it, the keyframe, the fixes
+        due at its time; returns its causal ENU estimate (None before anything ties the VIO to ENU)."""
+        t_k = float(self.vio.t[k])
+        self._use_due_fixes(t_k, inclusive=False)
+        self.add_keyframe(k)
+        self._use_due_fixes(t_k, inclusive=True)
+        if self.a_guess is not None or self.aligned:
+            return self.output(k)
+        return None
+
+    def finish(self) -> PoseGraphResult:
+        """Use the fixes still due after the last keyframe; the causal outputs are the caller's."""
+        for fix in self._pending_fixes:
+            after = int(np.searchsorted(self.vio.t[:self.n_keyframes], self.gps.t[fix], side="left"))
+            if after >= self.n_keyframes:
+                self.records.append(FixRecord(float(self.gps.t[fix]), "unmatched"))
             else:
-                self.add_fix(index)
-        if pending_output is not None:
-            causal.append(self.output(pending_output))
+                self.add_fix(fix)
+        self._pending_fixes.clear()
         if not self.aligned:
             raise FusionError("pose graph: the GPS never moved far enough to align the VIO with ENU "
                               f"({self.o.align_min_baseline_m} m horizontally over ≥ {self.o.align_min_fixes} "
@@ -417,8 +438,17 @@ class GpsVioGraph:
         smoothed = []
         for k in range(self.n_keyframes):
             pose, cov = self.enu_pose(k)
-            smoothed.append(PoseEstimate(float(vio.t[k]), pose.translation(), _quat_wxyz(pose.rotation()), cov))
+            smoothed.append(PoseEstimate(float(self.vio.t[k]), pose.translation(), _quat_wxyz(pose.rotation()), cov))
         decisions: dict[str, int] = {}
         for r in self.records:
             decisions[r.decision] = decisions.get(r.decision, 0) + 1
-        return PoseGraphResult(causal, smoothed, self.records, {"fix_decisions": decisions})
+        return PoseGraphResult([], smoothed, self.records, {"fix_decisions": decisions})
+
+    def run(self) -> PoseGraphResult:
+        """Offline: every keyframe and fix of the two tracks, in the online order."""
+        for fix in range(len(self.gps)):
+            self.push_fix(fix)
+        causal = [out for k in range(len(self.vio)) if (out := self.step_keyframe(k)) is not None]
+        result = self.finish()
+        result.causal = causal
+        return result

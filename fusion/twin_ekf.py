@@ -206,7 +206,7 @@ class TwinEkf:
         self.prev_twin: PoseEstimate | None = None
         self.records: list[TwinEkfRecord] = []
         #: (state before the step, measurement, twin step, CUSUM accumulators [g⁺, g⁻] after it)
-        self.history: deque[tuple[tuple, PoseEstimate | None, TwinStep | None, np.ndarray]] = deque(
+        self.history: deque[tuple[tuple, PoseEstimate | None, TwinStep | None, np.ndarray, np.ndarray | None]] = deque(
             maxlen=self.options.history)
         self._replaying = False
         self._velocity_body: np.ndarray | None = None
@@ -350,7 +350,7 @@ class TwinEkf:
         rec.fault = self.fault
         rec.cusum = self.cusum.level
         self.records.append(rec)
-        self.history.append((snap, z, twin, np.concatenate([self.cusum.pos, self.cusum.neg])))
+        self.history.append((snap, z, twin, np.concatenate([self.cusum.pos, self.cusum.neg]), self._velocity_body))
         if rec.decision == "drift_alarm" and self.options.rollback:
             self._rollback(rec)
         return self.output(rec)
@@ -371,10 +371,13 @@ class TwinEkf:
         start = min(start, next((i for i, e in enumerate(entries) if e[0][0] is not None and e[0][0] >= t_min),
                                 start))
         self._restore(entries[start][0])
-        for _snap, z, twin, _acc in entries[start:]:
+        current = self._velocity_body
+        for _snap, z, twin, _acc, velocity_body in entries[start:]:
             self.propagate(float(z.t) if z is not None else self.t, twin)
             if z is not None:
+                self._velocity_body = velocity_body  # each step's own body velocity
                 self._measure(z, TwinEkfRecord(float(z.t), "replay"), position=False)
+        self._velocity_body = current
         rec.rolled_back = len(entries) - start
 
     def _measure(self, z: PoseEstimate, rec: TwinEkfRecord, position: bool = True) -> None:
@@ -382,6 +385,18 @@ class TwinEkf:
         cov = np.asarray(z.covariance, dtype=float)
         v = _velocity(z)
         vb = self._velocity_body
+        # attitude first: a body-frame velocity is compared through the attitude
+        H = np.zeros((3, 12))
+        H[:, 6:9] = np.eye(3)
+        Rm = cov[3:, 3:] if np.isfinite(cov[3:, 3:]).all() else np.eye(3) * o.r_attitude_sigma_rad ** 2
+        nu = (_rot(z.quat_wxyz) * self.R.inv()).as_rotvec()
+        rec.nis_attitude, _ = self._innovation(nu, H, Rm)
+        if rec.nis_attitude <= self.gate3:
+            self._update(nu, H, Rm)
+        elif o.reanchor_on_gate:
+            self._reanchor(slice(6, 9), Rm)
+            self.R = _rot(z.quat_wxyz)
+            rec.reanchored = True
         if v is None and vb is not None and np.isfinite(vb).all():
             Rt = self.R.as_matrix().T
             H = np.zeros((3, 12))
@@ -393,6 +408,11 @@ class TwinEkf:
             rec.nis_velocity, _ = self._innovation(nu, H, Rm)
             if rec.nis_velocity <= self.gate3:
                 self._update(nu, H, Rm)
+                self.last_velocity_t = float(z.t)
+            elif o.reanchor_on_gate:  # the twin is the suspect: take the velocity (world = R̂·v_b)
+                self._reanchor(slice(3, 6), self.R.as_matrix() @ Rm @ self.R.as_matrix().T)
+                self.v = self.R.as_matrix() @ vb
+                rec.reanchored = True
                 self.last_velocity_t = float(z.t)
         if v is not None:
             H = np.zeros((3, 12))
@@ -408,17 +428,6 @@ class TwinEkf:
                 self.v = v.copy()
                 rec.reanchored = True
                 self.last_velocity_t = float(z.t)
-        H = np.zeros((3, 12))
-        H[:, 6:9] = np.eye(3)
-        Rm = cov[3:, 3:] if np.isfinite(cov[3:, 3:]).all() else np.eye(3) * o.r_attitude_sigma_rad ** 2
-        nu = (_rot(z.quat_wxyz) * self.R.inv()).as_rotvec()
-        rec.nis_attitude, _ = self._innovation(nu, H, Rm)
-        if rec.nis_attitude <= self.gate3:
-            self._update(nu, H, Rm)
-        elif o.reanchor_on_gate:
-            self._reanchor(slice(6, 9), Rm)
-            self.R = _rot(z.quat_wxyz)
-            rec.reanchored = True
         if position:
             self._position(z, rec)
 

@@ -24,9 +24,11 @@ def pose3(position: np.ndarray, quat_wxyz: np.ndarray) -> gtsam.Pose3:
     return gtsam.Pose3(gtsam.Rot3.Quaternion(w, x, y, z), np.asarray(position, dtype=float))
 
 
-@dataclass(frozen=True)
+@dataclass
 class VioTrack:
-    """N VIO keyframe poses: t [s] (strictly increasing), poses (gtsam.Pose3, VIO world ← body), cov (N×6×6)."""
+    """N VIO keyframe poses: t [s] (strictly increasing), poses (gtsam.Pose3, VIO world ← body), cov (N×6×6).
+
+    Online, the track grows with `append` as the VIO delivers keyframes (`VioTrack.empty()` to start)."""
 
     t: np.ndarray
     poses: list[gtsam.Pose3]
@@ -34,6 +36,20 @@ class VioTrack:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    @classmethod
+    def empty(cls) -> VioTrack:
+        return cls(np.zeros(0), [], np.zeros((0, 6, 6)))
+
+    def append(self, estimate: PoseEstimate) -> None:
+        """Add the VIO's next keyframe estimate (its time must be later than the last one's)."""
+        t = float(estimate.t)
+        if len(self.t) and not t > self.t[-1]:
+            raise FusionError(f"VIO keyframe at t={t:.9f} s is not after the previous one (t={self.t[-1]:.9f} s)")
+        cov = np.full((6, 6), np.nan) if estimate.covariance is None else np.asarray(estimate.covariance, dtype=float)
+        self.t = np.append(self.t, t)
+        self.poses.append(pose3(estimate.position_world, estimate.quat_wxyz))
+        self.cov = np.concatenate([self.cov, cov.reshape(1, 6, 6)])
 
     @classmethod
     def from_estimates(cls, estimates: list[PoseEstimate]) -> VioTrack:

@@ -14,6 +14,9 @@ At a time t_k the order is: the physics step ending at t_k, the hooks due at t_k
 `step()`) the controller at t_k. So an estimate pushed to an `EstimateSource` from a hook at t_k is
 already used by the controller at t_k.
 
+A source with a `ready` attribute that is False (an `EstimateSource` before its first estimate) keeps the
+motors off: the vehicle waits on the ground while the trajectory's clock runs.
+
 `LiveSetpoints` instead of a `Trajectory` flies setpoints pushed while flying (the twin's case: they
 arrive over the link).
 
@@ -134,7 +137,7 @@ class FlightDriver:
             self._live_log.append((t, p, v, a, yaw))
         else:
             p, v, a, yaw = self._setpoint_rows(j)
-        if self.trajectory.motors_enabled(t):
+        if self.trajectory.motors_enabled(t) and getattr(self.source, "ready", True):
             self._u = self.controller.update_raw(self.source.control_state(t), p, v, a, yaw)
         else:
             self._u = np.zeros(4)

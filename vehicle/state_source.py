@@ -68,6 +68,12 @@ class EstimateSource:
     def latest(self) -> PoseEstimate | None:
         return self._latest
 
+    @property
+    def ready(self) -> bool:
+        """False until the first estimate: `FlightDriver` keeps the motors off (the vehicle waits, disarmed,
+        as an autopilot does until its estimator has initialised)."""
+        return self._latest is not None
+
     def control_state(self, t: float) -> ControlState:
         e = self._latest
         if e is None:

@@ -8,12 +8,12 @@ import argparse
 def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "run", help="the main job: closed-loop flight, all estimators, the twin over MAVLink, report",
-        description="Fly ONE closed-loop flight (controller on the twin EKF's causal output, never on truth) "
-        "recording its dataset (in the loop the twin EKF's vehicle-side input is, for now, twin_flight's "
-        "stand-in multi-sensor estimate, not the camera pose graph: see README), run vo_imu, gps_imu, "
-        "gps_vo_imu, gps_vo_imu_naive and gps_vo_imu_twin (the twin in its own process over the signed MAVLink "
-        "link) on its sensor streams, evaluate, and write report.md, report.html, metrics.json, trajectories/ "
-        "and dataset/ under --out. Work happens in OUT.partial/ (marked INCOMPLETE) and is renamed to OUT only "
+        description="Fly ONE closed-loop flight recording its dataset, with every estimator online: the VIO on "
+        "the rendered RGB-D frames and the IMU, the GPS/VIO pose graphs (gps_vo_imu, gps_vo_imu_naive), and the "
+        "twin EKF (gps_vo_imu_twin) on the --measurement graph and the twin, which runs in its own process over "
+        "the signed MAVLink link; the controller flies on gps_vo_imu_twin, never on truth. Then gps_imu on the "
+        "recorded streams, evaluation, and report.md, report.html, metrics.json, trajectories/ and dataset/ "
+        "under --out. Work happens in OUT.partial/ (marked INCOMPLETE) and is renamed to OUT only "
         "when everything is done.",
     )
     parser.add_argument("--scenario", default="default", help="shipped scenario name or YAML path (default: default)")
@@ -23,7 +23,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="truncate the scenario to S simulated seconds (default: its full length; the default "
                         "scenario's 125 s take 4-7 min on 2 shared cores)")
     parser.add_argument("--seed", type=int, help="replace the scenario's seed")
-    parser.add_argument("--realtime", action="store_true", help="pace the flight, VIO and link at sensor rate")
+    parser.add_argument("--measurement", choices=("gps_vo_imu_naive", "gps_vo_imu"), default="gps_vo_imu_naive",
+                        help="the twin EKF's measurement: the paper's multimodal estimate (default) or our robust "
+                        "pose graph")
+    parser.add_argument("--realtime", action="store_true", help="pace the flight (every online estimator and the "
+                        "link) at sensor rate")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(func=run)
     return parser
@@ -35,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from skytwin.app.run import RunOptions, run, summary_table
 
     result = run(RunOptions(scenario=args.scenario, out=Path(args.out), duration_s=args.duration, seed=args.seed,
-                            realtime=args.realtime, progress=not args.no_progress))
+                            realtime=args.realtime, progress=not args.no_progress,
+                            measurement=args.measurement))
     print()
     print(summary_table(result.metrics))
     timing = result.metrics.get("timing", {})

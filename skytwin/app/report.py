@@ -138,8 +138,12 @@ def flight_loop(path: Path, flight, windows) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(10, 3.5))
     _shade(ax, windows)
-    ax.plot(flight.t, np.linalg.norm(flight.stand_in - flight.truth, axis=1), lw=0.8, color="gray",
-            label="vehicle-side estimate (stand-in) into the twin EKF")
+    ax.plot(flight.t, np.linalg.norm(flight.measurement - flight.truth, axis=1), lw=0.8, color="gray",
+            label="online multi-sensor estimate into the twin EKF")
+    ax.plot(flight.t, np.linalg.norm(flight.twin_prediction - flight.truth, axis=1), lw=0.6, color="tab:green",
+            alpha=0.7, label="twin prediction (over the link)")
+    ax.plot(flight.t, np.linalg.norm(flight.setpoint_prediction - flight.truth, axis=1), lw=0.6, color="tab:orange",
+            alpha=0.7, label="setpoint baseline")
     ax.plot(flight.t, np.linalg.norm(flight.control - flight.truth, axis=1), lw=1.2, color="tab:red",
             label="twin EKF output = what the controller flew on")
     ax.set_xlabel("t [s]")

@@ -37,7 +37,7 @@ def test_outputs_exist_and_look_complete(run_out) -> None:
     assert html.count("data:image/png;base64,") >= 6 and "src=\"figures/" not in html  # self-contained
     md = (out / "report.md").read_text()
     for needle in ("Fig. 13", "Fig. 14", "Fig. 15", "Fig. 16", "playground", "RGB and depth", "Settings",
-                   "stand-in"):
+                   "online"):
         assert needle in md, needle
     for line in md.splitlines():
         if line.startswith("![") and "figures/" in line:
@@ -55,7 +55,8 @@ def test_metrics_schema_and_loose_ordering(run_out) -> None:
         assert set(entry) == keys, name
         assert entry["ate_m"] is not None and 0 <= entry["ate_m"] < 20.0, (name, entry["ate_m"])
     assert m["scenario"]["seed"] == 0 and m["scenario"]["duration_s"] == DURATION_S
-    assert m["scenario"]["flight"]["control"] == "twin_ekf"
+    assert m["scenario"]["flight"]["control"] == "gps_vo_imu_twin"
+    assert m["scenario"]["flight"]["armed_at_s"] < 1.0  # the online estimator was ready within a second
     ate = {k: v["ate_m"] for k, v in m["methods"].items()}
     # loosely the paper's order: fusing vision helps over GPS/IMU alone, and the twin does not wreck it
     assert ate["gps_vo_imu"] < ate["gps_imu"] * 1.5
@@ -103,13 +104,13 @@ def test_unwritable_out(tmp_path) -> None:
 
 @pytest.mark.parametrize("error", [KeyboardInterrupt(), OSError(errno.ENOSPC, "No space left on device")])
 def test_interrupted_or_full_disk_is_marked_and_rerun_restarts(tmp_path, monkeypatch, error) -> None:
-    import skytwin.app.run as run_module
+    import skytwin.app.closed_loop as closed_loop
 
     def boom(*args, **kwargs):
         (tmp_path / "o.partial" / "half-written").write_text("x")
         raise error
 
-    monkeypatch.setattr(run_module, "fly_recorded", boom)
+    monkeypatch.setattr(closed_loop, "fly", boom)
     with pytest.raises((KeyboardInterrupt, DatasetError)) as info:
         run(RunOptions(out=tmp_path / "o", duration_s=5.0))
     if isinstance(error, OSError):
@@ -119,11 +120,11 @@ def test_interrupted_or_full_disk_is_marked_and_rerun_restarts(tmp_path, monkeyp
     marker = (partial / INCOMPLETE).read_text()
     assert ("INTERRUPTED" if isinstance(error, KeyboardInterrupt) else "disk is full") in marker
 
-    def boom_again(scenario, out, **kwargs):
+    def boom_again(*args, **kwargs):
         assert not (partial / "half-written").exists()  # the rerun started from a clean folder
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(run_module, "fly_recorded", boom_again)
+    monkeypatch.setattr(closed_loop, "fly", boom_again)
     with pytest.raises(KeyboardInterrupt):
         run(RunOptions(out=tmp_path / "o", duration_s=5.0))
 
