@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
+from skytwin.core.errors import FusionError
 from skytwin.core.measurements import GpsFix, ImuSample, MagSample, PoseEstimate
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.gps import GpsTrack
@@ -91,6 +92,7 @@ class OnlineGpsVio:
         self.causal: dict[str, list[PoseEstimate]] = {name: [] for name in self.graphs}
         self._latest: dict[str, tuple[PoseEstimate, gtsam.Pose3]] = {}  # method → (keyframe output, V_k⁻¹)
         self.gps_dropped: list[str] = []
+        self.failed: dict[str, str] = {}  #: method → why it stopped
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def add_imu(self, sample: ImuSample) -> None:
@@ -120,6 +122,9 @@ class OnlineGpsVio:
         estimate = self.vio.add_frame(frame, force_keyframe=force_keyframe)
         if estimate is None:
             return None
+        if not (np.isfinite(estimate.position_world).all() and np.isfinite(estimate.quat_wxyz).all()):
+            log.warning("online: VIO keyframe at t=%.3f s is not finite; skipped", estimate.t)
+            return None
         first = not self.vio_keyframes
         self.vio_keyframes.append(estimate)
         self.track.append(estimate)
@@ -132,7 +137,15 @@ class OnlineGpsVio:
             log.info("online: magnetometer heading R_enu_vio yaw %.1f°", math.degrees(heading.yaw()))
         v_inv = self.track.poses[k].inverse()
         for name, graph in self.graphs.items():
-            out = graph.step_keyframe(k)
+            if name in self.failed:
+                continue
+            try:
+                out = graph.step_keyframe(k)
+            except FusionError as error:  # one estimator failing must not take the flight down with it
+                self.failed[name] = f"t={estimate.t:.2f} s: {error}"
+                self._latest.pop(name, None)
+                log.error("online %s failed at t=%.2f s and stops (%s)", name, estimate.t, error)
+                continue
             if out is not None:
                 self.causal[name].append(out)
                 self._latest[name] = (out, v_inv)
@@ -191,6 +204,8 @@ class OnlineGpsVio:
         """The end of the stream: the graphs' last fixes and smoothed trajectories."""
         smoothed, fixes, stats = {}, {}, {"vio": self.vio.stats, "gps_dropped": len(self.gps_dropped)}
         for name, graph in self.graphs.items():
+            if name in self.failed:
+                raise FusionError(f"online {name} failed at {self.failed[name]}")
             result = graph.finish()
             smoothed[name], fixes[name] = result.smoothed, result.fixes
             stats[name] = result.stats

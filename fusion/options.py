@@ -57,3 +57,8 @@ class PoseGraphOptions(StrictModel):
     cusum_k: float = Field(0.5, ge=0.0)  # CUSUM allowance, in σ of the normalised innovation
     cusum_h: float = Field(6.0, gt=0.0)  # CUSUM alarm threshold
     recover_fixes: int = Field(3, ge=1)  # consecutive consistent fixes that end a fault state
+    #: ENU height [m] of the body at the VIO's first keyframe when it starts at rest on the launch pad (a
+    #: site fact, like the ENU origin, plus the vehicle's nominal rest height); None = unknown. It fixes the
+    #: VIO → ENU vertical offset, which a single-frequency GPS knows only to its epv (2–3 m)
+    takeoff_height_m: float | None = None
+    takeoff_height_sigma_m: float = Field(0.1, gt=0.0)

@@ -52,6 +52,7 @@ from skytwin.fusion.vio_track import VioTrack
 log = logging.getLogger(__name__)
 ALIGN_KEY = A(0)
 HISTORY_FIXES = 120  # how far back a drift alarm may remove fixes
+HEADING_GUESS_SIGMA_DEG = 15.0  # 1-σ of a compass heading with uncalibrated hard iron, before the GPS alignment
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -250,10 +251,14 @@ class GpsVioGraph:
             return
         p = np.array([self.est.atPose3(X(k)).transformFrom(d.translation()) for _f, k, _a, d in self.buffer])
         yaw, t = fit_yaw_translation(p, z, 1.0 / self.gps.sigma[fixes, 0] ** 2)
+        z_sigma = 1e3
+        if self.o.takeoff_height_m is not None:  # the launch pad fixes the vertical offset
+            t = np.array([t[0], t[1], self._takeoff_offset_z()])
+            z_sigma = self.o.takeoff_height_sigma_m
         a0 = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), t)
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         graph.add(gtsam.PriorFactorPose3(ALIGN_KEY, a0, gtsam.noiseModel.Diagonal.Sigmas(
-            [1e-3, 1e-3, 10.0, 1e3, 1e3, 1e3])))
+            [1e-3, 1e-3, 10.0, 1e3, 1e3, z_sigma])))
         values.insert(ALIGN_KEY, a0)
         for fix, k, _alpha, delta in self.buffer:
             g, v = self._gps_factors(fix, k, delta)
@@ -300,6 +305,7 @@ class GpsVioGraph:
             if self.a_guess is None:
                 self.a_guess = self._guess(self.gps.enu[fix], self.est.atPose3(X(k)).transformFrom(delta.translation()))
             self.buffer.append((fix, k, alpha, delta))
+            self._refresh_guess()
             self._try_align()
             self.last_decision = "aligning" if not self.aligned else "used"
             return
@@ -336,9 +342,28 @@ class GpsVioGraph:
         self.last_decision = "used"
 
     def _guess(self, z: np.ndarray, p_vio: np.ndarray) -> gtsam.Pose3:
-        """The VIO → ENU guess before the alignment: `heading_guess` (or identity) through one fix."""
+        """The VIO → ENU guess before the alignment: `heading_guess` (or identity) through one fix (its height
+        from the launch pad when `takeoff_height_m` is known)."""
         rot = self.heading_guess or gtsam.Rot3()
-        return gtsam.Pose3(rot, np.asarray(z, dtype=float) - rot.rotate(np.asarray(p_vio, dtype=float)))
+        t = np.asarray(z, dtype=float) - rot.rotate(np.asarray(p_vio, dtype=float))
+        if self.o.takeoff_height_m is not None:
+            t[2] = self._takeoff_offset_z()
+        return gtsam.Pose3(rot, t)
+
+    def _refresh_guess(self) -> None:
+        """Before the alignment: the guess's translation as the mean over the buffered fixes (one fix alone
+        carries its full eph; the heading stays the guess's)."""
+        rot = (self.a_guess or gtsam.Pose3()).rotation()
+        offsets = [self.gps.enu[f] - rot.rotate(self.est.atPose3(X(k)).transformFrom(d.translation()))
+                   for f, k, _a, d in self.buffer]
+        t = np.mean(offsets, axis=0)
+        if self.o.takeoff_height_m is not None:
+            t[2] = self._takeoff_offset_z()
+        self.a_guess = gtsam.Pose3(rot, t)
+
+    def _takeoff_offset_z(self) -> float:
+        """A's z translation that puts the first keyframe at the take-off height (A's rotation is a yaw)."""
+        return float(self.o.takeoff_height_m - self.vio.poses[0].translation()[2])
 
     def _one(self, fix: int, k: int, delta: gtsam.Pose3) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
         return self._gps_factors(fix, k, delta)
@@ -371,7 +396,10 @@ class GpsVioGraph:
             a = self.a_guess or gtsam.Pose3()
             pose = a.compose(x)
             spread = 1e4 if self.a_guess is None else float(np.sum((pose.translation() - self._first_z()) ** 2))
-            cov = np.diag([25.0 + spread, 25.0 + spread, 25.0, 1e-2, 1e-2, np.pi ** 2 / 3])
+            up = 25.0 if self.o.takeoff_height_m is None else self.o.takeoff_height_sigma_m ** 2 + 0.01
+            yaw = np.pi ** 2 / 3 if self.heading_guess is None else np.radians(HEADING_GUESS_SIGMA_DEG) ** 2
+            tilt = self.o.tilt_sigma_rad ** 2  # roll and pitch are the VIO's (gravity), aligned or not
+            cov = np.diag([25.0 + spread, 25.0 + spread, up, tilt, tilt, yaw])
             return pose, cov
         a = values.atPose3(ALIGN_KEY)
         pose = a.compose(x)

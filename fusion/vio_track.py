@@ -46,6 +46,9 @@ class VioTrack:
         t = float(estimate.t)
         if len(self.t) and not t > self.t[-1]:
             raise FusionError(f"VIO keyframe at t={t:.9f} s is not after the previous one (t={self.t[-1]:.9f} s)")
+        if not (np.isfinite(estimate.position_world).all() and np.isfinite(estimate.quat_wxyz).all()):
+            where = np.asarray(estimate.position_world).tolist()
+            raise FusionError(f"VIO keyframe at t={t:.3f} s is not finite: {where}")
         cov = np.full((6, 6), np.nan) if estimate.covariance is None else np.asarray(estimate.covariance, dtype=float)
         self.t = np.append(self.t, t)
         self.poses.append(pose3(estimate.position_world, estimate.quat_wxyz))

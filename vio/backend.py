@@ -168,8 +168,10 @@ class Backend:
 
     def add_keyframe(self, k: int, t: float, nav_guess: gtsam.NavState, bias_guess: gtsam.imuBias.ConstantBias,
                      pim: gtsam.PreintegratedCombinedMeasurements | None, visual: gtsam.NonlinearFactorGraph,
-                     new_points: dict[int, np.ndarray], landmark_stamps: dict[int, float]) -> KeyframeState:
-        """Add keyframe k (after k−1) with its IMU factor (vio) or weak motion prior (vo) and visual factors."""
+                     new_points: dict[int, np.ndarray], landmark_stamps: dict[int, float],
+                     zero_velocity: bool = False) -> KeyframeState:
+        """Add keyframe k (after k−1) with its IMU factor (vio) or weak motion prior (vo) and visual factors;
+        `zero_velocity` adds the ZUPT prior V(k) = 0 (vio mode)."""
         prev = self.latest
         if prev is None:
             raise RuntimeError("backend.add_keyframe before start")
@@ -179,6 +181,9 @@ class Backend:
         stamps = {X(k): t}
         if self.config.mode == "vio":
             graph.add(gtsam.CombinedImuFactor(X(prev.index), V(prev.index), X(k), V(k), B(prev.index), B(k), pim))
+            if zero_velocity:
+                graph.add(gtsam.PriorFactorVector(V(k), np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(
+                    3, self.options.zupt_velocity_sigma_m_s)))
             values.insert(V(k), nav_guess.velocity())
             values.insert(B(k), bias_guess)
             stamps.update({V(k): t, B(k): t})

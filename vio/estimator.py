@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import cv2
@@ -36,7 +37,7 @@ from skytwin.core.errors import VioError
 from skytwin.core.measurements import ImuSample, PoseEstimate
 from skytwin.vio.backend import Backend, KeyframeState, world_covariance
 from skytwin.vio.frontend import Frontend, TrackSet
-from skytwin.vio.initialisation import initial_state
+from skytwin.vio.initialisation import initial_state, is_static
 from skytwin.vio.keyframes import KeyframePolicy
 from skytwin.vio.landmarks import LandmarkMap
 from skytwin.vio.options import VioConfig
@@ -65,6 +66,7 @@ class VioStats:
     skipped: dict[str, int] = field(default_factory=dict)
     status_counts: dict[str, int] = field(default_factory=dict)
     reinits: int = 0
+    zupt_keyframes: int = 0  #: keyframes given the zero-velocity prior (at rest)
     landmarks_added: int = 0
     visual_factors: int = 0
     time_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(
@@ -95,6 +97,7 @@ class Vio:
         self.propagator = Propagator(preintegration_params(self.config.imu, self.config.gravity_m_s2))
         self.backend: Backend | None = None
         self._imu_history: list[ImuSample] = []
+        self._recent_imu: deque[ImuSample] = deque()  # the last zupt_window_s of samples, for the ZUPT test
         self._t_imu = -np.inf
         self._t_frame = -np.inf
         self._k = -1
@@ -139,6 +142,9 @@ class Vio:
             self._gyro_rot = self._gyro_rot.compose(gtsam.Rot3.Expmap(omega * (t - self._prev_imu.t)))
         self._prev_imu = sample
         self._t_imu = t
+        self._recent_imu.append(sample)
+        while self._recent_imu and self._recent_imu[0].t < t - self.config.backend.zupt_window_s - 0.05:
+            self._recent_imu.popleft()
         self.stats.imu_samples += 1
         if self.initialised:
             self.propagator.add(sample)
@@ -272,7 +278,12 @@ class Vio:
                 state = self.backend.start(k, t, nav_guess, bias_guess, visual, new_points, stamps, pose_sigmas=sig,
                                            velocity_sigma=None if static else 0.5)
             else:
-                state = self.backend.add_keyframe(k, t, nav_guess, bias_guess, pim, visual, new_points, stamps)
+                # at rest = the IMU at rest (which a constant-velocity flight also is, without vibration) AND
+                # the image still: the tracks have not moved since the last keyframe
+                zupt = cfg.mode == "vio" and cfg.backend.zupt and self._at_rest(t)
+                self.stats.zupt_keyframes += int(zupt)
+                state = self.backend.add_keyframe(k, t, nav_guess, bias_guess, pim, visual, new_points, stamps,
+                                                  zero_velocity=zupt)
         except (RuntimeError, ValueError) as error:
             log.warning("VIO smoother failed at t=%.3f s (%s); re-initialising from the prediction", t, error)
             state = self._reinitialise(k, t, nav_guess, bias_guess)
@@ -301,6 +312,19 @@ class Vio:
         self.stats.keyframes += 1
         self.stats.status_counts[status] = self.stats.status_counts.get(status, 0) + 1
         return _pose_estimate(state, t, status)
+
+    def _at_rest(self, t: float) -> bool:
+        """The ZUPT test: the IMU at rest (which a constant-velocity flight without vibration also is) AND the
+        image still (tracks moved < `zupt_max_parallax_px` since the last keyframe) — or, with a blind camera
+        (too few tracks to tell), the gyro quieter than any flight (`zupt_blind_gyro_max_rad_s`)."""
+        o = self.config.backend
+        recent = [s for s in self._recent_imu if s.t >= t - o.zupt_window_s]
+        if not is_static(recent, self.config.init):
+            return False
+        parallax = self.policy.parallax(self.frontend.tracks)
+        if np.isfinite(parallax):
+            return parallax < o.zupt_max_parallax_px
+        return float(np.max([np.linalg.norm(s.gyro_rad_s) for s in recent])) < o.zupt_blind_gyro_max_rad_s
 
     def _static_start(self) -> bool:
         return initial_state(self._imu_history, self.config.init).static

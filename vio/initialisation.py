@@ -42,6 +42,17 @@ def gravity_aligned_rotation(mean_accel_body: np.ndarray) -> gtsam.Rot3:
     return gtsam.Rot3.Ypr(0.0, pitch, roll)
 
 
+def is_static(samples: Sequence[ImuSample], options: InitOptions) -> bool:
+    """At rest: the specific force's magnitude steady (std < `static_accel_std_m_s2`) and no rotation
+    (every |ω| < `static_gyro_max_rad_s`) over `samples` (at least two)."""
+    if len(samples) < 2:
+        return False
+    accel = np.array([s.accel_m_s2 for s in samples])
+    gyro = np.array([s.gyro_rad_s for s in samples])
+    return (float(np.linalg.norm(accel, axis=1).std()) < options.static_accel_std_m_s2
+            and float(np.linalg.norm(gyro, axis=1).max()) < options.static_gyro_max_rad_s)
+
+
 def initial_state(samples: Sequence[ImuSample], options: InitOptions) -> InitialState:
     """The initial attitude and gyro bias from the samples in the last `options.window_s` seconds."""
     if len(samples) < options.min_imu_samples:
@@ -52,8 +63,7 @@ def initial_state(samples: Sequence[ImuSample], options: InitOptions) -> Initial
         window = list(samples[-2:])
     accel = np.array([s.accel_m_s2 for s in window])
     gyro = np.array([s.gyro_rad_s for s in window])
-    static = (float(np.linalg.norm(accel, axis=1).std()) < options.static_accel_std_m_s2
-              and float(np.linalg.norm(gyro, axis=1).max()) < options.static_gyro_max_rad_s)
+    static = is_static(window, options)
     rotation = gravity_aligned_rotation(accel.mean(axis=0))
     bias = gyro.mean(axis=0) if static else np.zeros(3)
     return InitialState(t_end, rotation, bias, static)

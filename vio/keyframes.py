@@ -28,6 +28,13 @@ class KeyframePolicy:
         self._ids = tracks.ids.copy()
         self._uv = tracks.uv.copy()
 
+    def parallax(self, tracks: TrackSet, min_common: int = 8) -> float:
+        """Median motion [px] of the tracks shared with the last keyframe; inf with fewer than `min_common`."""
+        common, i_old, i_new = np.intersect1d(self._ids, tracks.ids, assume_unique=True, return_indices=True)
+        if len(common) < min_common:
+            return float("inf")
+        return float(np.median(np.linalg.norm(self._uv[i_old] - tracks.uv[i_new], axis=1)))
+
     def is_keyframe(self, t: float, tracks: TrackSet) -> bool:
         if self._t is None:
             return True

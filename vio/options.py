@@ -90,6 +90,15 @@ class BackendOptions(StrictModel):
     prior_velocity_sigma_m_s: float = Field(0.05, gt=0.0)
     prior_gyro_bias_sigma: float = Field(2e-3, gt=0.0)  # rad/s
     prior_accel_bias_sigma: float = Field(0.05, gt=0.0)  # m/s²
+    #: zero-velocity update: a keyframe whose last `zupt_window_s` of IMU samples are at rest (the `init`
+    #: static thresholds) and whose tracks moved less than `zupt_max_parallax_px` since the last keyframe
+    #: gets a zero-velocity prior (OpenVINS's ZUPT): a vehicle on the ground, whose camera sees too little
+    #: depth to constrain it, does not drift away on the IMU alone
+    zupt: bool = True
+    zupt_window_s: float = Field(0.4, gt=0.0)
+    zupt_max_parallax_px: float = Field(0.5, gt=0.0)
+    zupt_blind_gyro_max_rad_s: float = Field(0.01, gt=0.0)  # on the ground, motors off: 0.002–0.004; flying ≥ 0.015
+    zupt_velocity_sigma_m_s: float = Field(0.01, gt=0.0)
     vo_motion_sigma_m: float = Field(1.0, gt=0.0)  # vo mode: weak between-pose prior per keyframe [m]
     vo_motion_sigma_rad: float = Field(0.5, gt=0.0)
 

@@ -15,3 +15,18 @@ gps:
   faults:
     - {kind: ramp, axis: east, t_start_s: 50.0, t_end_s: 150.0, magnitude: 0.05}  # m/s, 5 m at the end
     - {kind: step, axis: east, t_start_s: 250.0, t_end_s: 350.0, magnitude: 10.0} # m
+# The twin EKF's parameters (skytwin.fusion.twin_ekf.TwinEkfOptions; the closed loop's defaults otherwise):
+# Q in the paper's eq. 19 form (σ, β per block), R = the estimate's covariance with a floor, the χ² gate
+# and the CUSUM / windowed-NIS drift detector.
+twin_ekf:
+  q_position_sigma_m: 0.02
+  q_position_beta_hz: 0.1
+  q_velocity_sigma_m_s: 0.5
+  q_velocity_beta_hz: 0.1
+  q_attitude_sigma_rad: 0.05
+  q_attitude_beta_hz: 0.1
+  r_model: estimate
+  r_floor_m: 0.7
+  gate_p: 0.999
+  cusum_k: 0.75
+  cusum_h: 10.0

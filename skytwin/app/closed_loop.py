@@ -33,6 +33,7 @@ from skytwin.core.measurements import BodyState, ImuSample, PoseEstimate
 from skytwin.core.scenario import Scenario
 
 log = logging.getLogger(__name__)
+LAUNCH_PAD_HEIGHT_M = 0.0  #: ENU height of the ground where the vehicle takes off (the playground's ground)
 
 
 @dataclass
@@ -90,16 +91,17 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     )
     from skytwin.app.run import Pacer, _bar
     from skytwin.app.twin_flight import RemoteTwin, twin_step
-    from skytwin.core.config import validate
     from skytwin.core.frames import camera_mount_T_body_camera
     from skytwin.fusion.online import OnlineGpsVio
-    from skytwin.fusion.twin_ekf import TwinEkf, TwinEkfOptions
+    from skytwin.fusion.options import PoseGraphOptions
+    from skytwin.fusion.twin_ekf import TwinEkf
     from skytwin.io.writer import DatasetMeta, DatasetWriter
     from skytwin.render.camera import RgbdCamera
     from skytwin.scene.playground import build_playground, mujoco_geoms_xml
     from skytwin.twin_link.twin_predictor import MujocoTwinPredictor, SetpointPredictor
     from skytwin.vehicle.controller import CascadeController
     from skytwin.vehicle.driver import FlightDriver
+    from skytwin.vehicle.params import load_nominal_params
     from skytwin.vehicle.scenario import real_vehicle
     from skytwin.vehicle.sensors import SensorSuite
     from skytwin.vehicle.state_source import EstimateSource
@@ -109,7 +111,7 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     o = options or LoopOptions()
     if o.measurement not in ("gps_vo_imu_naive", "gps_vo_imu"):
         raise SkytwinError(f"closed loop: measurement must be gps_vo_imu_naive or gps_vo_imu, got {o.measurement!r}")
-    ekf_options = validate(TwinEkfOptions, {**o.ekf_options, "measurement": o.measurement}, "twin EKF options")
+    ekf_options = twin_ekf_options(scenario, o)
     wall0 = time.perf_counter()
     pacer = pacer or Pacer(False)
     playground = build_playground(scenario.scene.seed)
@@ -134,7 +136,11 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
                                           "gyroscope_noise_density", "accelerometer_noise_density",
                                           "gyroscope_random_walk", "accelerometer_random_walk", "rate_hz")}},
                                      "closed-loop VIO config")
+    # the launch pad: the ground at ENU height 0 (the site's survey, like the origin), the body resting on its
+    # box (the nominal model's height, not the truth's)
+    rest_height_m = load_nominal_params().body.box_size_m[2] / 2.0
     estimator = OnlineGpsVio(vio_config, origin, float(scenario.gps.latency_s),
+                             PoseGraphOptions(takeoff_height_m=LAUNCH_PAD_HEIGHT_M + rest_height_m),
                              declination_deg=float(scenario.mag.declination_deg))
     writer = DatasetWriter(out, meta, force=False, encode_workers=2)
 
@@ -188,10 +194,20 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
         rows["t"].append(t)
         rows["truth"].append(d.sim.state().position_world)  # scoring only, after the fact
         rows["setpoint"].append(_position(baseline.predict(t)))
-        if z is None:  # the estimator is not ready: nothing to send, nothing to fly on (motors stay off)
+        if z is None and np.isnan(state["armed"]):  # not ready yet: nothing to send or fly on (motors off)
             for key in ("z", "ekf", "twin"):
                 rows[key].append(nan3)
             rows["status"].append("not_ready")
+            return
+        if z is None:  # the measurement's estimator failed in flight: the EKF carries on with the twin alone
+            pred = twin.predict(t) if not isinstance(twin, RemoteTwin) else None
+            out_est = ekf.step(None, twin_step(pred, None, state["prev_pred"]), t=t)
+            state["prev_pred"] = pred
+            source.push(out_est)
+            twin_estimates.append(out_est)
+            for key, value in (("z", nan3), ("ekf", out_est.position_world), ("status", out_est.status),
+                               ("twin", _position(pred))):
+                rows[key].append(value)
             return
         if np.isnan(state["armed"]):
             state["armed"] = t
@@ -285,6 +301,16 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     return FlightRecord(path, arr["t"], arr["truth"], arr["z"], arr["ekf"], rows["status"], arr["twin"],
                         arr["setpoint"], twin_estimates, online, float(np.linalg.norm(truth.wind_mean_world)), differ,
                         time.perf_counter() - wall0, state["armed"], link, ekf_records)
+
+
+def twin_ekf_options(scenario: Scenario, options: LoopOptions):
+    """The loop's TwinEkfOptions: its defaults, then the scenario's `twin_ekf`, then the measurement chosen;
+    a ConfigError naming the scenario for a bad field."""
+    from skytwin.core.config import validate
+    from skytwin.fusion.twin_ekf import TwinEkfOptions
+
+    data = {**options.ekf_options, **scenario.twin_ekf, "measurement": options.measurement}
+    return validate(TwinEkfOptions, data, f"scenario {scenario.name!r}: twin_ekf")
 
 
 def _position(estimate: PoseEstimate | None) -> np.ndarray:

@@ -170,7 +170,11 @@ def load_run_scenario(name: str, duration_s: float | None, seed: int | None) -> 
         log.warning("--duration %.1f s is longer than scenario %r (%.1f s); flying %.1f s", duration_s,
                     scenario.name, scenario.duration_s, scenario.duration_s)
         duration_s = scenario.duration_s
-    return scenario.with_overrides(duration_s=duration_s, seed=seed)
+    scenario = scenario.with_overrides(duration_s=duration_s, seed=seed)
+    from skytwin.app.closed_loop import LoopOptions, twin_ekf_options
+
+    twin_ekf_options(scenario, LoopOptions())  # a bad twin_ekf field fails here, before anything flies
+    return scenario
 
 
 def run(options: RunOptions) -> RunResult:
@@ -249,6 +253,13 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
         path = traj_dir / f"{name}.txt"
         write_tum_estimates(path, fused[name].causal)
         paths.append(path)
+    from skytwin.fusion.run import fixes_csv_text
+    from skytwin.fusion.twin_ekf import records_csv_text
+
+    for name in ("gps_vo_imu", "gps_vo_imu_naive"):  # each GPS fix's decision, as `skytwin fuse` writes them
+        (traj_dir / f"{name}.fixes.csv").write_text(fixes_csv_text(fused[name].fixes))
+    records = [r for r in flight.ekf_records if r is not None]  # the twin EKF's NIS, CUSUM and fault flags
+    (traj_dir / "gps_vo_imu_twin.decisions.csv").write_text(records_csv_text(records))
     gt = TruthReader(dataset).groundtruth()
     write_tum(traj_dir / "groundtruth.txt", gt.t, gt.position_world, gt.quat_wxyz)
     metrics, results = evaluate(dataset, paths)

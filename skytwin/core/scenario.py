@@ -302,6 +302,9 @@ class Scenario(StrictModel):
     trajectory: TrajectoryConfig = Field(default_factory=TrajectoryConfig)
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     wind: WindConfig = Field(default_factory=WindConfig)
+    #: the twin EKF's Q, R, gating and drift-detector parameters (`skytwin.fusion.twin_ekf.TwinEkfOptions`
+    #: fields, over the closed loop's defaults); checked by `skytwin run` before it flies
+    twin_ekf: dict[str, Any] = Field(default_factory=dict)
 
     def rng(self, stream: str) -> np.random.Generator:
         """The Generator of one named stream, seeded from this scenario's seed."""

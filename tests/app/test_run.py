@@ -77,6 +77,22 @@ def test_evo_reads_every_trajectory(run_out) -> None:
     assert t[-1] > DURATION_S - 2.0  # covers the run end to end
 
 
+def test_fault_flags_and_nis_are_written(run_out) -> None:
+    out, _ = run_out
+    rows = (out / "trajectories" / "gps_vo_imu_twin.decisions.csv").read_text().splitlines()
+    assert rows[0].startswith("#timestamp [ns],decision,nis_position") and len(rows) > 50
+    for name in ("gps_vo_imu", "gps_vo_imu_naive"):
+        assert (out / "trajectories" / f"{name}.fixes.csv").read_text().startswith("#timestamp [ns],decision")
+
+
+def test_bad_twin_ekf_field_in_the_scenario(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nduration_s: 5\ntwin_ekf: {gate_p: 2.0}\n")
+    with pytest.raises(ConfigError, match="twin_ekf.*\n.*gate_p"):
+        run(RunOptions(scenario=str(bad), out=tmp_path / "o"))
+    assert not (tmp_path / "o").exists() and not (tmp_path / "o.partial").exists()
+
+
 def test_unknown_scenario_and_bad_yaml(tmp_path) -> None:
     with pytest.raises(ConfigError, match="no such scenario"):
         run(RunOptions(scenario="no-such-scenario", out=tmp_path / "o"))
