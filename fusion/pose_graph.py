@@ -164,6 +164,7 @@ class GpsVioGraph:
             var_world = np.full(6, o.vio_fallback_var)
         var_world[:3] += (o.vio_rel_sigma_per_m * dist) ** 2
         var_world[3:] += o.vio_rel_sigma_rot_rad ** 2
+        var_world = np.minimum(var_world, [o.vio_max_step_var] * 3 + [o.vio_max_step_rot_var] * 3)
         cov = world_to_tangent(np.diag(var_world), vio.poses[k - 1].rotation().matrix())
         return gtsam.noiseModel.Gaussian.Covariance(cov)
 

@@ -107,6 +107,7 @@ class TwinEkfOptions(StrictModel):
     window_p: float = Field(0.9999, gt=0.5, lt=1.0)
     recover_level: float = Field(1.0, ge=0.0)
     recover_count: int = Field(10, ge=1)
+    recover_on_window: bool = False  #: also end a fault when the window NIS is consistent (see `_position`)
     fault_q_position_m2_s: float = Field(0.05, ge=0.0)
     #: a velocity or attitude innovation outside the gate re-anchors that block to the measurement (the VIO
     #: side is fault-free here; a twin that disagrees with it is the suspect)
@@ -457,7 +458,13 @@ class TwinEkf:
                 self._reset_position(z, Rm)
                 rec.decision = "position_reset"
                 return
-            if self.ok_run >= o.recover_count and self.cusum.level < o.recover_level:
+            # consistent again: the gate passed `recover_count` times in a row, and either the CUSUM has run
+            # down or (`recover_on_window`) the window NIS is back inside its quantile — a measurement that
+            # keeps a small leftover offset (a pose graph that absorbed part of a ramp lets it go slowly)
+            # would otherwise hold the CUSUM up forever
+            window_ok = (o.recover_on_window and len(self.nis_window) == o.window
+                         and sum(self.nis_window) <= self.window_gate)
+            if self.ok_run >= o.recover_count and (self.cusum.level < o.recover_level or window_ok):
                 self.fault = False
                 self.nis_window.clear()
                 self.cusum.reset()

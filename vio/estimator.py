@@ -47,6 +47,7 @@ log = logging.getLogger(__name__)
 
 #: "imu_only" for longer than this [s] is reported as "lost"
 LOST_AFTER_S = 3.0
+REINIT_MAX_SIGMAS = np.array([0.2, 0.2, 0.5, 10.0, 10.0, 10.0])  # re-init prior caps: rad ×3 (body), m ×3
 #: fewer visual factors than this at a keyframe = "imu_only"
 MIN_VISUAL_FACTORS = 12
 #: margin [s] when deciding whether a key is still inside the smoother's window
@@ -336,7 +337,9 @@ class Vio:
         sig = floor
         if prev is not None:
             grown = np.sqrt(np.clip(np.nan_to_num(np.diag(prev.covariance_pose3), nan=1.0), 0, None)) * 2.0
-            sig = np.clip(np.maximum(grown, floor), floor, [np.pi] * 3 + [100.0] * 3)
+            # widened, but bounded: with the attitude free (σ → π) gravity no longer separates the tilt from the
+            # accelerometer bias, and every later smoother update is indeterminate (seen after a landing)
+            sig = np.clip(np.maximum(grown, floor), floor, REINIT_MAX_SIGMAS)
         self.landmarks.clear()
         self.frontend.reset()
         if not (np.isfinite(np.asarray(nav.pose().translation())).all() and np.isfinite(nav.velocity()).all()):

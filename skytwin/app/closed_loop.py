@@ -273,23 +273,23 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     try:
         try:
             driver.run_until(scenario.duration_s)
+            if isinstance(twin, RemoteTwin):  # close the link first: the twin process exits when idle
+                lk = twin.link
+                link = {"predictions": lk.prediction_count, "no_prediction": lk.no_prediction,
+                        "sent_estimates": lk.sent_estimates, "signing": True}
+                twin.finish()
+                link["counters"] = lk.endpoint.counters.as_dict()
             deliver_pending()
             flush_imu()
             write_flight_logs(writer, driver)
+            path = writer.close()  # the recorded data are kept even if an estimator failed (below)
             online = estimator.finish()
-            path = writer.close()
         except BaseException:
             writer.abort()
             raise
         finally:
             bar.close()
             rgbd.close()
-        if isinstance(twin, RemoteTwin):
-            lk = twin.link
-            link = {"predictions": lk.prediction_count, "no_prediction": lk.no_prediction,
-                    "sent_estimates": lk.sent_estimates, "signing": True}
-            twin.finish()
-            link["counters"] = lk.endpoint.counters.as_dict()
     finally:
         if proc is not None:
             from skytwin.app.twin_process import last_json, stop_process

@@ -1,5 +1,10 @@
-"""Twin flights: the real vehicle (true parameters, wind) flown closed on an estimate, with the ground twin
-predicting it and, optionally, the twin EKF in the loop — the one driver that joins simulator and twin.
+"""Twin flights on a stand-in estimate: fast predictor and twin-EKF studies without rendering.
+
+The real pipeline (rendered camera, online VIO and pose graphs, the twin over the link, the twin EKF
+flying the vehicle) is `skytwin.app.closed_loop` (`skytwin run`); this module keeps the cheaper flight
+whose multi-sensor estimate is a sensor model of one (below), for predictor scores over many seeds
+(`benchmarks/twin.py`) and the EKF's behaviour on a known error. It also holds what both share:
+`RemoteTwin` (the twin in its own process over the signed link) and `twin_step` (the EKF's process input).
 
 What each side sees:
 - The "real" vehicle: `real_vehicle(scenario)` (the seed's parameter errors and wind). Its controller
@@ -83,8 +88,8 @@ class StandInEstimate:
 
     Position = truth + first-order Gauss–Markov error (σ `bias_sigma_m`, τ `bias_tau_s`) + white error
     (+ the scenario's GPS faults), attitude = truth ∘ small random rotation, velocity = truth + white error,
-    at `estimate_rate_hz`; one Generator (`scenario.rng("twin.estimate")`). Shared by `fly_twin` and
-    `skytwin run` until the rendered VIO/GPS pipeline runs online in the loop.
+    at `estimate_rate_hz`; one Generator (`scenario.rng("twin.estimate")`). Only `fly_twin` uses it;
+    `skytwin run` flies on the real online estimators.
     """
 
     def __init__(self, scenario: Scenario, options: TwinFlightOptions) -> None:

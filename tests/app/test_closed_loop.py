@@ -54,3 +54,18 @@ def test_both_pose_graphs_ran_online(flight) -> None:
         assert causal[0].t < 1.0 and causal[-1].t > DURATION_S - 1.0
         assert any(e.status == "ok" for e in causal)  # aligned to ENU by the GPS
         assert len(flight.online.smoothed[name]) == len(flight.online.vio_keyframes)
+
+
+def test_online_estimator_never_imports_the_simulator() -> None:
+    """vio/ and fusion/ never import scene/, vehicle/, render/ or twin_link/ (DESIGN.md), the online one included."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).parents[2]
+    for path in [root / "fusion" / "online.py", *sorted((root / "vio").glob("*.py"))]:
+        tree = ast.parse(path.read_text())
+        modules = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module] + \
+            [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+        forbidden = ("vehicle", "scene", "render", "twin_link", "io.truth")
+        bad = [m for m in modules if any(f"skytwin.{p}" in m for p in forbidden)]
+        assert not bad, (path.name, bad)
