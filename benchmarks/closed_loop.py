@@ -37,6 +37,26 @@ def ratios(metrics: dict) -> dict:
     }
 
 
+def per_window(run_dir: Path) -> dict:
+    """Max position error [m] of each method inside each fault window separately (ramp, step), from the run's
+    trajectories and the dataset's truth (nearest truth sample, 100 Hz)."""
+    import numpy as np
+
+    from skytwin.io.trajectory import read_tum
+    from skytwin.io.truth import TruthReader
+
+    truth = read_tum(run_dir / "trajectories" / "groundtruth.txt")
+    faults = TruthReader(run_dir / "dataset").faults()
+    out = {}
+    for name in ("gps_vo_imu", "gps_vo_imu_naive", "gps_vo_imu_twin"):
+        est = read_tum(run_dir / "trajectories" / f"{name}.txt")
+        i = np.clip(np.searchsorted(truth.t, est.t), 0, len(truth.t) - 1)
+        err = np.linalg.norm(est.position_world - truth.position_world[i], axis=1)
+        out[name] = {f.kind: round(float(err[(est.t >= f.t_start_s) & (est.t <= f.t_end_s)].max()), 3)
+                     for f in faults}
+    return out
+
+
 def main() -> None:
     from skytwin.app.run import RunOptions, run
 
@@ -53,13 +73,14 @@ def main() -> None:
         t0 = time.perf_counter()
         result = run(RunOptions(scenario=args.scenario, out=out / f"seed{seed}", duration_s=args.duration, seed=seed,
                                 progress=False, measurement=args.measurement))
-        rows[seed] = {**ratios(result.metrics), "wall_s": round(time.perf_counter() - t0, 1)}
+        rows[seed] = {**ratios(result.metrics), "per_window_max_m": per_window(out / f"seed{seed}"),
+                      "wall_s": round(time.perf_counter() - t0, 1)}
         r = rows[seed]
         print(f"seed {seed}: in windows twin {r['twin_max_m']:.2f} m, naive {r['naive_max_m']:.2f} m "
               f"({r['twin_over_naive']:.2f}×), gps_vo_imu {r['robust_max_m']:.2f} m ({r['twin_over_robust']:.2f}×); "
               f"outside twin {r['twin_outside_m']:.2f} vs {r['robust_outside_m']:.2f} m ({r['outside_ratio']:.2f}×); "
               f"predictor twin {r['predictor_twin_m']:.2f} vs setpoint {r['predictor_setpoint_m']:.2f} m; "
-              f"wall {r['wall_s']:.0f} s", flush=True)
+              f"wall {r['wall_s']:.0f} s; per window {r['per_window_max_m']}", flush=True)
     summary = {"scenario": args.scenario, "measurement": args.measurement, "cores": os.cpu_count(), "seeds": rows}
     (out / "closed_loop.json").write_text(json.dumps(summary, indent=2) + "\n")
 

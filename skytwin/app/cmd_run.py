@@ -21,7 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "earlier run)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="truncate the scenario to S simulated seconds (default: its full length; the default "
-                        "scenario's 125 s take 4-7 min on 2 shared cores)")
+                        "scenario's 125 s take about 2-3 min on 2 cores)")
     parser.add_argument("--seed", type=int, help="replace the scenario's seed")
     parser.add_argument("--measurement", choices=("gps_vo_imu_naive", "gps_vo_imu"), default="gps_vo_imu_naive",
                         help="the twin EKF's measurement: the paper's multimodal estimate (default) or our robust "

@@ -235,7 +235,8 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
           "ATE is evo's APE translation RMSE, unaligned in ENU for methods using GPS, SE(3)-aligned for vo_imu. "
           "NEES is the mean position NEES (3 dof: 3 = consistent, larger = over-confident). Fault columns are "
           "inside the scenario's GPS fault windows that fall in the flight (– if none). The estimators read only "
-          "the recorded sensor streams (`dataset/mav0/` without truth); truth is read here, to score.", ""]
+          "sensor streams (live in the loop; the same streams are in `dataset/mav0/`), never truth; truth is "
+          "read here, to score.", ""]
     for title, text, img in sections:
         md += [f"## {title}", "", text, ""]
         if img is not None:

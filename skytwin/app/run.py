@@ -36,7 +36,7 @@ from skytwin.core.scenario import Scenario, load_scenario
 log = logging.getLogger(__name__)
 
 #: default simulated duration [s]; None = the scenario's full length (`default`: 125 s, both GPS faults),
-#: measured at 226 s (load 5-7) and 400 s (load 9) wall on 2 shared cores, within 10 min (README, "Main job")
+#: measured at 126–130 s wall on 2 quiet cores with every estimator online, within 10 min (README, "Main job")
 DEFAULT_DURATION_S: float | None = None
 METHODS = ("vo_imu", "gps_imu", "gps_vo_imu", "gps_vo_imu_naive", "gps_vo_imu_twin")
 INCOMPLETE = "INCOMPLETE"
