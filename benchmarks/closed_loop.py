@@ -59,6 +59,7 @@ def per_window(run_dir: Path) -> dict:
 
 def main() -> None:
     from skytwin.app.run import RunOptions, run
+    from skytwin.core.errors import SkytwinError
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario", default="paper")
@@ -71,8 +72,13 @@ def main() -> None:
     rows = {}
     for seed in args.seeds:
         t0 = time.perf_counter()
-        result = run(RunOptions(scenario=args.scenario, out=out / f"seed{seed}", duration_s=args.duration, seed=seed,
-                                progress=False, measurement=args.measurement))
+        try:
+            result = run(RunOptions(scenario=args.scenario, out=out / f"seed{seed}", duration_s=args.duration,
+                                    seed=seed, progress=False, measurement=args.measurement))
+        except SkytwinError as error:  # say so and go on with the next seed
+            rows[seed] = {"failed": str(error)[:500], "wall_s": round(time.perf_counter() - t0, 1)}
+            print(f"seed {seed}: FAILED ({str(error)[:200]})", flush=True)
+            continue
         rows[seed] = {**ratios(result.metrics), "per_window_max_m": per_window(out / f"seed{seed}"),
                       "wall_s": round(time.perf_counter() - t0, 1)}
         r = rows[seed]

@@ -44,8 +44,8 @@ class PoseGraphOptions(StrictModel):
     vio_cov_scale: float = Field(1.0, gt=0.0)  # × the relative covariance derived from the VIO marginals
     # caps on each relative variance: a VIO that re-initialised reports huge covariances, and a keyframe held
     # only that loosely leaves ISAM2 "indeterminate"; capped, the step still counts, as little as this says
-    vio_max_step_var: float = Field(4.0, gt=0.0)  # [m²]
-    vio_max_step_rot_var: float = Field(0.1, gt=0.0)  # [rad²]
+    vio_max_step_var: float = Field(0.25, gt=0.0)  # [m²]
+    vio_max_step_rot_var: float = Field(0.01, gt=0.0)  # [rad²]
     vio_rel_sigma_per_m: float = Field(0.002, ge=0.0)  # extra translation σ per metre travelled [m/m]
     vio_rel_sigma_rot_rad: float = Field(2e-4, ge=0.0)  # extra rotation σ per keyframe step [rad]
     tilt_sigma_rad: float = Field(0.01, gt=0.0)  # VIO gravity direction as an attitude factor per keyframe
