@@ -166,10 +166,9 @@ class OnlineGpsVio:
         if not self.ready(method):
             return None, None
         out, v_inv = self._latest[method]
-        now = self._vio_now(t)
-        if now is None:
+        nav = self._vio_now(t)
+        if nav is None:
             return out, None
-        nav, _vio_t = now
         T_enu_vio = pose3(out.position_world, out.quat_wxyz).compose(v_inv)
         pose = T_enu_vio.compose(nav.pose())
         R = T_enu_vio.rotation()
@@ -183,7 +182,7 @@ class OnlineGpsVio:
         return PoseEstimate(float(t), np.asarray(pose.translation()), np.array([q.w(), q.x(), q.y(), q.z()]),
                             cov, velocity, status=out.status), v_body
 
-    def _vio_now(self, t: float) -> tuple[gtsam.NavState, float] | None:
+    def _vio_now(self, t: float) -> gtsam.NavState | None:
         """The VIO's state (VIO frame) at its last IMU sample, integrated ahead over the queued samples ≤ t."""
         propagated = self.vio.propagated()
         if propagated is None:
@@ -193,12 +192,12 @@ class OnlineGpsVio:
                              np.asarray(propagated.velocity_world, dtype=float))
         ahead = [s for s in self._imu_queue if propagated.t < s.t <= t]
         if not ahead:
-            return nav, propagated.t
+            return nav
         step = Propagator(base.params)
         step.reset(propagated.t, nav, base.bias, base.last_sample)
         for sample in ahead:
             step.add(sample)
-        return step.predict(), ahead[-1].t
+        return step.predict()
 
     def finish(self) -> OnlineResult:
         """The end of the stream: the graphs' last fixes and smoothed trajectories."""

@@ -73,7 +73,7 @@ class FlightRecord:
     wall_s: float
     armed_at_s: float = float("nan")
     link: dict = field(default_factory=dict)
-    ekf_records: list = field(default_factory=list)
+    ekf_records: list = field(default_factory=list)  #: the twin EKF's `TwinEkfRecord`s, one per step
 
 
 def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,
@@ -165,7 +165,6 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     nan3 = np.full(3, np.nan)
     state: dict = {"fault": False, "prev_pred": None, "armed": float("nan")}
     twin_estimates: list[PoseEstimate] = []
-    ekf_records: list = []
     imu_buffer: list[BodyState] = []
     pending: list = []
 
@@ -223,7 +222,6 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
             twin.update_estimate(sent)
         baseline.update_estimate(sent)
         out_est = ekf.step(measured, twin_step(pred, base_before, state["prev_pred"]), velocity_body=v_body)
-        ekf_records.append(ekf.records[-1] if getattr(ekf, "records", None) else None)
         state["fault"], state["prev_pred"] = out_est.status == "position_fault", pred
         source.push(out_est)
         twin_estimates.append(out_est)
@@ -300,7 +298,7 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     arr = {k: np.array(rows[k]) for k in ("t", "truth", "z", "ekf", "twin", "setpoint")}
     return FlightRecord(path, arr["t"], arr["truth"], arr["z"], arr["ekf"], rows["status"], arr["twin"],
                         arr["setpoint"], twin_estimates, online, float(np.linalg.norm(truth.wind_mean_world)), differ,
-                        time.perf_counter() - wall0, state["armed"], link, ekf_records)
+                        time.perf_counter() - wall0, state["armed"], link, list(ekf.records))
 
 
 def twin_ekf_options(scenario: Scenario, options: LoopOptions):

@@ -126,29 +126,28 @@ def fig16(path: Path, results: list[MethodResult], windows) -> Path:
     for r in results:
         if r.name.startswith("gps_vo_imu"):
             ax.plot(r.t, r.error[:, 0], lw=1.0, color=COLORS.get(r.name), label=r.name)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("east (x) error [m]")
-    ax.set_title("GPS faults on the east axis: with and without fault handling and the twin (cf. Fig. 16)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    return _finish(fig, ax, path, "east (x) error [m]",
+                   "GPS faults on the east axis: with and without fault handling and the twin (cf. Fig. 16)")
 
 
 def flight_loop(path: Path, flight, windows) -> Path:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(10, 3.5))
     _shade(ax, windows)
-    ax.plot(flight.t, np.linalg.norm(flight.measurement - flight.truth, axis=1), lw=0.8, color="gray",
-            label="online multi-sensor estimate into the twin EKF")
-    ax.plot(flight.t, np.linalg.norm(flight.twin_prediction - flight.truth, axis=1), lw=0.6, color="tab:green",
-            alpha=0.7, label="twin prediction (over the link)")
-    ax.plot(flight.t, np.linalg.norm(flight.setpoint_prediction - flight.truth, axis=1), lw=0.6, color="tab:orange",
-            alpha=0.7, label="setpoint baseline")
-    ax.plot(flight.t, np.linalg.norm(flight.control - flight.truth, axis=1), lw=1.2, color="tab:red",
-            label="twin EKF output = what the controller flew on")
+    for positions, style, label in (
+            (flight.measurement, dict(lw=0.8, color="gray"), "online multi-sensor estimate into the twin EKF"),
+            (flight.twin_prediction, dict(lw=0.6, color="tab:green", alpha=0.7), "twin prediction (over the link)"),
+            (flight.setpoint_prediction, dict(lw=0.6, color="tab:orange", alpha=0.7), "setpoint baseline"),
+            (flight.control, dict(lw=1.2, color="tab:red"), "twin EKF output = what the controller flew on")):
+        ax.plot(flight.t, np.linalg.norm(positions - flight.truth, axis=1), label=label, **style)
+    return _finish(fig, ax, path, "position error [m]", "The closed loop during the flight")
+
+
+def _finish(fig, ax, path: Path, ylabel: str, title: str) -> Path:
+    """Time axis, labels, grid and legend of a time-series figure, then save it."""
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("position error [m]")
-    ax.set_title("The closed loop during the flight")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)

@@ -258,8 +258,8 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
 
     for name in ("gps_vo_imu", "gps_vo_imu_naive"):  # each GPS fix's decision, as `skytwin fuse` writes them
         (traj_dir / f"{name}.fixes.csv").write_text(fixes_csv_text(fused[name].fixes))
-    records = [r for r in flight.ekf_records if r is not None]  # the twin EKF's NIS, CUSUM and fault flags
-    (traj_dir / "gps_vo_imu_twin.decisions.csv").write_text(records_csv_text(records))
+    # the twin EKF's NIS, CUSUM and fault flags, one row per step
+    (traj_dir / "gps_vo_imu_twin.decisions.csv").write_text(records_csv_text(flight.ekf_records))
     gt = TruthReader(dataset).groundtruth()
     write_tum(traj_dir / "groundtruth.txt", gt.t, gt.position_world, gt.quat_wxyz)
     metrics, results = evaluate(dataset, paths)
