@@ -25,8 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from skytwin.app.batch import generate_batch  # noqa: E402
 from skytwin.batch.ray_cluster import LoopbackRayCluster  # noqa: E402
+from skytwin.batch.runner import generate_batch  # noqa: E402
 from skytwin.batch.spec import load_batch_spec  # noqa: E402
 
 

@@ -58,8 +58,8 @@ def per_window(run_dir: Path) -> dict:
 
 
 def main() -> None:
-    from skytwin.app.run import RunOptions, run
     from skytwin.core.errors import SkytwinError
+    from skytwin.flight.run import RunOptions, run
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario", default="paper")

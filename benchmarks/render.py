@@ -31,9 +31,9 @@ BACKEND = select_gl_backend()
 
 import cv2  # noqa: E402
 
-from skytwin.app.demo import demo_flight_path  # noqa: E402
 from skytwin.core.frames import camera_mount_T_body_camera  # noqa: E402
 from skytwin.core.measurements import D435_COLOR_640x480 as K  # noqa: E402
+from skytwin.flight.demo import demo_flight_path  # noqa: E402
 from skytwin.render import CameraMotion, RgbdCamera  # noqa: E402
 from skytwin.scene.playground import build_playground, export_glb  # noqa: E402
 

@@ -3,7 +3,7 @@ experiment with the twin EKF in the loop. Reports seeds ≥ 1000 only (tuning us
 
 Run:  .venv/bin/python benchmarks/twin.py [--seeds 1000 1001 1002] [--out DIR] [--predictor-s 120]
 
-Everything runs through `skytwin.app.twin_flight.fly_twin`: the real vehicle (the seed's parameter errors
+Everything runs through `skytwin.flight.stand_in.fly_twin`: the real vehicle (the seed's parameter errors
 and wind) flown closed on an estimate, the MuJoCo twin (nominal, still air) fed only what the link
 carries. The multi-sensor estimate is the flight driver's **stand-in** (truth + Gauss–Markov + white
 error + the scenario's GPS faults, VIO-like fault-free velocity), not the rendered `gps_vo_imu` pipeline.
@@ -26,8 +26,8 @@ import json
 import time
 from pathlib import Path
 
-from skytwin.app.twin_flight import TwinFlightOptions, fault_window_errors, fly_twin
 from skytwin.core.scenario import load_scenario
+from skytwin.flight.stand_in import TwinFlightOptions, fault_window_errors, fly_twin
 
 STAND_INS = {"vio_grade": {"white_sigma_m": 0.05, "bias_sigma_m": 0.0},
              "gps_grade": {"white_sigma_m": 0.1, "bias_sigma_m": 0.6}}

@@ -48,7 +48,7 @@ def rss_mb() -> float:
 def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | None) -> Path:
     out = data_dir / (f"{scenario}_s{seed}" + ("" if duration is None else f"_{duration:g}"))
     if not (out / "mav0" / "cam0" / "data.csv").is_file():
-        from skytwin.app.generate import generate
+        from skytwin.flight.generate import generate
 
         log.info("generating %s", out)
         generate(scenario, out, duration_s=duration, seed=seed, progress=False, force=out.exists())
@@ -125,7 +125,7 @@ def run_cv_odometry(dataset: Path, relaxed: bool = False) -> dict:
 
 
 class _VioSink:
-    """Stands in for the dataset writer inside `skytwin.app.generate.generate`: instead of writing, it feeds
+    """Stands in for the dataset writer inside `skytwin.flight.generate.generate`: instead of writing, it feeds
     the IMU and frames straight into a Vio, in time order (the generator flushes IMU rows in batches, so
     frames wait here until the IMU has caught up: a bounded buffer of ~2.6 s). Samples RSS as it goes."""
 
@@ -174,7 +174,7 @@ class _VioSink:
 
 def stream_from_simulator(duration_s: float, seed: int) -> dict:
     """Fly `default` with extra laps for `duration_s`, rendering in memory, straight into the VIO."""
-    import skytwin.app.generate as gen
+    import skytwin.flight.generate as gen
     from skytwin.core.scenario import load_scenario
 
     scenario = load_scenario("default")

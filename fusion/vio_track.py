@@ -16,7 +16,7 @@ import numpy as np
 
 from skytwin.core.errors import DatasetError, FusionError
 from skytwin.core.measurements import PoseEstimate
-from skytwin.io.trajectory import covariance_path, read_covariance_csv, read_tum
+from skytwin.io.trajectory import read_estimate_track
 
 
 def pose3(position: np.ndarray, quat_wxyz: np.ndarray) -> gtsam.Pose3:
@@ -66,22 +66,12 @@ class VioTrack:
         """Read a TUM file and, if present, its `.cov.csv` (rows matched by timestamp, else NaN)."""
         path = Path(path)
         try:
-            traj = read_tum(path)
+            track = read_estimate_track(path)
         except DatasetError as error:
             raise FusionError(f"--vio {path}: {error}") from None
+        traj = track.trajectory
         poses = [pose3(p, q) for p, q in zip(traj.position_world, traj.quat_wxyz, strict=True)]
-        cov = np.full((len(traj.t), 6, 6), np.nan)
-        cov_file = covariance_path(path)
-        if cov_file.is_file():
-            try:
-                t_cov, c = read_covariance_csv(cov_file)
-            except DatasetError as error:
-                raise FusionError(f"--vio {cov_file}: {error}") from None
-            index = {int(round(tc * 1e9)): k for k, tc in enumerate(t_cov)}
-            for k, tk in enumerate(traj.t):
-                j = index.get(int(round(tk * 1e9)))
-                if j is not None:
-                    cov[k] = c[j]
+        cov = track.covariance
         return cls._checked(traj.t, poses, cov, str(path))
 
     @classmethod

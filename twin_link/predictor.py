@@ -1,8 +1,8 @@
 """The twin's prediction interface, and the constant-velocity predictor used by the link's tests.
 
-The real twin (the dynamics model with its own parameters, next issue) implements `Predictor` and
-plugs into `TwinServer` unchanged. All inputs are skytwin types in world ENU / body FLU, times on the
-twin's clock [s].
+The dynamics twin (`skytwin.twin`: in this process, or in another one over the link) implements
+`Predictor` and plugs into `TwinServer` and the twin loop unchanged. All inputs are skytwin types in
+world ENU / body FLU, times on the twin's clock [s].
 """
 
 from __future__ import annotations
@@ -16,6 +16,25 @@ from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
 
 class Predictor(ABC):
     """Predicts the vehicle's pose from what has come over the link so far."""
+
+    #: the state the predictor was last re-synchronised to (`skytwin.twin.predictor.TwinBase`), if it keeps one
+    base = None
+    #: whether `predict(t)` answers without an estimate at `t` (a twin over the link answers estimates only)
+    predicts_unprompted = True
+
+    def exchange(self, estimate: PoseEstimate) -> PoseEstimate | None:
+        """The prediction for the estimate's time from the inputs before it, then the estimate taken in
+        (`TwinServer`'s order)."""
+        prediction = self.predict(estimate.t)
+        self.update_estimate(estimate)
+        return prediction
+
+    def finish(self) -> None:  # noqa: B027 - optional
+        """The end of the flight (a remote twin closes its link); nothing by default."""
+
+    def link_summary(self) -> dict:
+        """What the predictor's link carried ({} for a predictor in this process)."""
+        return {}
 
     @abstractmethod
     def predict(self, t: float) -> PoseEstimate | None:

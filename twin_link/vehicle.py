@@ -85,6 +85,8 @@ class VehicleLink:
         self._next_timesync = 0.0
         self._answered_usec: int | None = None
         self.sent_estimates = 0
+        #: ODOMETRY `reset_counter` of each answer, by its time_usec (the twin's re-sync count up to that estimate)
+        self.reset_counters: dict[int, int] = {}
 
     def __enter__(self) -> VehicleLink:
         self.endpoint.open()
@@ -138,6 +140,7 @@ class VehicleLink:
         kind = msg.get_type()
         if kind == "ODOMETRY":
             self._answered_usec = msg.time_usec
+            self.reset_counters[msg.time_usec] = msg.reset_counter
             if msg.quality < 0:
                 self.no_prediction += 1
                 return
@@ -178,15 +181,26 @@ class VehicleLink:
         if not isinstance(self.clock, SimClock):
             raise LinkError("vehicle: run_lockstep needs the simulation clock")
         for item in items:
-            self.clock.t = item.t
-            self.service(item.t)
-            self.emit(item)
+            self.send(item)
             if isinstance(item, PoseEstimate):
-                want = codec.t_to_usec(item.t)
-                self._await(lambda want=want: self._answered_usec == want, f"the estimate at t={item.t:.6f} s")
-            else:
-                self.pump(0.0)
-        # barrier: the twin answers TIMESYNC in order, so once this reply is back it has seen everything
+                self.await_answer(item.t)
+        self.barrier()
+
+    def send(self, item: Item) -> None:
+        """Send one item on simulation time: the clock moves to its time, then heartbeat/timesync if due,
+        the item, and whatever has arrived is handled."""
+        self.clock.t = item.t
+        self.service(item.t)
+        self.emit(item)
+        self.pump(0.0)
+
+    def await_answer(self, t: float) -> None:
+        """Wait (lock-step) for the twin's answer to the estimate at `t` [s]; LinkError past the guard."""
+        want = codec.t_to_usec(t)
+        self._await(lambda: self._answered_usec == want, f"the estimate at t={t:.6f} s")
+
+    def barrier(self) -> None:
+        """The closing TIMESYNC: the twin answers in order, so once it is back the twin has seen everything."""
         replies = self.timesync.replies
         self.endpoint.send(self.timesync.request())
         self._await(lambda: self.timesync.replies > replies, "the closing TIMESYNC")

@@ -19,7 +19,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from skytwin.app.demo import run_demo
+    from skytwin.flight.demo import run_demo
 
     if args.frames < 1:
         raise SystemExit("skytwin demo: error: --frames must be at least 1")

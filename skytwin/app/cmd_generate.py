@@ -26,7 +26,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from skytwin.app.generate import generate
+    from skytwin.flight.generate import generate
 
     result = generate(args.scenario, args.out, duration_s=args.duration, seed=args.seed, force=args.force,
                       progress=not args.no_progress, camera=False if args.no_camera else None)

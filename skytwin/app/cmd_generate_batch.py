@@ -32,7 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from skytwin.app.batch import generate_batch
+    from skytwin.batch.runner import generate_batch
 
     result = generate_batch(args.spec, args.out, executor=args.executor, address=args.address,
                             workers=args.workers, verify=args.verify, progress=not args.no_progress)

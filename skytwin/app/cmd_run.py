@@ -36,7 +36,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from skytwin.app.run import RunOptions, run, summary_table
+    from skytwin.flight.run import RunOptions, run, summary_table
 
     result = run(RunOptions(scenario=args.scenario, out=Path(args.out), duration_s=args.duration, seed=args.seed,
                             realtime=args.realtime, progress=not args.no_progress,

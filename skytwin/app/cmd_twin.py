@@ -45,12 +45,12 @@ def run(args: argparse.Namespace) -> int:
         raise LinkError(f"twin options: {error}") from None
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    from skytwin.twin_link.twin_predictor import make_predictor
+    from skytwin.twin.predictor import make_predictor
 
     twin_options = None
     if args.twin_options:
         from skytwin.core.config import load_yaml, validate
-        from skytwin.twin_link.twin_predictor import TwinPredictorOptions
+        from skytwin.twin.predictor import TwinPredictorOptions
 
         twin_options = validate(TwinPredictorOptions, load_yaml(args.twin_options), args.twin_options)
     with TwinServer(options, key, make_predictor(args.predictor, twin_options)) as server:

@@ -18,10 +18,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from skytwin.app.twin_flight import read_estimates, twin_replay
     from skytwin.core.errors import FusionError
     from skytwin.fusion.twin_ekf import records_csv_text
-    from skytwin.io.trajectory import write_tum_estimates
+    from skytwin.io.trajectory import read_estimates, write_tum_estimates
+    from skytwin.twin.replay import twin_replay
 
     measurement = read_estimates(str(args.measurement))
     if not measurement:

@@ -7,5 +7,5 @@
 - `checksums`, `manifest`: per-sequence SHA256SUMS and tree digests; the atomic, resumable manifest.
 - `executors`: local processes (concurrent.futures) or Ray tasks, behind one small interface.
 
-The driver that runs the simulator for each sequence is `skytwin.app.batch.generate_batch`.
+The driver that runs the simulator for each sequence is `skytwin.batch.runner.generate_batch`.
 """

@@ -31,7 +31,7 @@ from skytwin.eval.metrics import (
     umeyama_se3,
     window_mask,
 )
-from skytwin.io.trajectory import covariance_path, read_covariance_csv, read_tum
+from skytwin.io.trajectory import read_estimate_track
 from skytwin.io.truth import TruthReader
 
 NEES_DOF = 3
@@ -64,9 +64,10 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
     path = Path(path)
     name = name or path.stem
     try:
-        traj = read_tum(path)
+        track = read_estimate_track(path)
     except DatasetError as error:
         raise EvalError(f"{path}: {error}") from None
+    traj = track.trajectory
     if len(traj.t) < 3:
         raise EvalError(f"{path}: needs at least 3 poses, has {len(traj.t)}")
     assoc = associate(traj.t, truth.t, MAX_DIFF_S)
@@ -87,23 +88,19 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         q_for_rpe = rot.as_quat()[:, [3, 0, 1, 2]]
     p_for_rpe = p_aligned if aligned else p_est
     sigma, nees_mean = None, None
-    cov_file = covariance_path(path)
-    if cov_file.is_file():
-        try:
-            t_cov, cov = read_covariance_csv(cov_file)
-        except DatasetError as error:
-            raise EvalError(f"{cov_file}: {error}") from None
-        ca = associate(t, t_cov, 1e-6) if len(t_cov) else None
-        if ca is not None and len(ca.i_est) == len(t):
-            c3 = cov[ca.i_ref][:, :3, :3]
+    if track.covariance_rows:
+        matched = track.matched[assoc.i_est]
+        if matched.all():
+            c3 = track.covariance[assoc.i_est][:, :3, :3]
             if aligned:
                 c3 = R @ c3 @ R.T
             sigma = np.sqrt(np.clip(np.einsum("nii->ni", c3), 0, None))
             values = nees(err, c3)
             if np.isfinite(values).any():
                 nees_mean = float(np.nanmean(values))
-        elif ca is not None:
-            raise EvalError(f"{cov_file}: {len(t) - len(ca.i_est)} trajectory poses have no covariance row")
+        else:
+            raise EvalError(f"{track.covariance_file}: {int(np.sum(~matched))} trajectory poses have no "
+                            "covariance row")
     inside = window_mask(t, windows)
     norms = np.linalg.norm(err, axis=1)
     metrics = {

@@ -20,6 +20,9 @@ from skytwin.io.csvio import fmt, parse_numeric_rows, seconds_to_ns
 
 _IU = np.triu_indices(6)
 COV_HEADER = "#timestamp [ns]," + ",".join(f"c{i}{j}" for i, j in zip(*_IU, strict=True))
+#: the one time-matching rule: a covariance row belongs to the pose nearest in time, within this [s]
+#: (TUM seconds and the `.cov.csv` nanoseconds of the same estimate differ by rounding only)
+COVARIANCE_MATCH_S = 5e-4
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,55 @@ def read_tum(path: str | Path) -> Trajectory:
         return Trajectory(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 4)))
     a = np.array([r[:8] for r in rows], dtype=float)
     return Trajectory(a[:, 0], a[:, 1:4], a[:, [7, 4, 5, 6]])
+
+
+@dataclass(frozen=True)
+class EstimateTrack:
+    """A TUM trajectory with its covariances: `covariance` N×6×6 (NaN where no row matched), `matched` N
+    (which poses have a row), `covariance_file` (None when there is none beside the trajectory)."""
+
+    trajectory: Trajectory
+    covariance: np.ndarray
+    matched: np.ndarray
+    covariance_file: Path | None
+    covariance_rows: int = 0  #: rows in the covariance file
+
+    def estimates(self) -> list[PoseEstimate]:
+        tr = self.trajectory
+        return [PoseEstimate(float(t), p, q, c) for t, p, q, c in zip(tr.t, tr.position_world, tr.quat_wxyz,
+                                                                     self.covariance, strict=True)]
+
+
+def match_times(t: np.ndarray, t_rows: np.ndarray, tolerance_s: float = COVARIANCE_MATCH_S) -> np.ndarray:
+    """For each time in `t`, the index of the nearest time in sorted `t_rows` within `tolerance_s`, else −1."""
+    t, t_rows = np.asarray(t, dtype=float), np.asarray(t_rows, dtype=float)
+    if not len(t_rows):
+        return np.full(len(t), -1, dtype=int)
+    right = np.clip(np.searchsorted(t_rows, t), 0, len(t_rows) - 1)
+    left = np.clip(right - 1, 0, len(t_rows) - 1)
+    nearest = np.where(np.abs(t_rows[left] - t) <= np.abs(t_rows[right] - t), left, right)
+    return np.where(np.abs(t_rows[nearest] - t) <= tolerance_s, nearest, -1)
+
+
+def read_estimate_track(path: str | Path, cov_path: str | Path | None = None) -> EstimateTrack:
+    """A TUM file and its `.cov.csv` (default: beside it), rows matched by `match_times`. DatasetError on a
+    malformed file; the caller names what the file was for."""
+    traj = read_tum(path)
+    cov_file = covariance_path(path) if cov_path is None else Path(cov_path)
+    cov = np.full((len(traj.t), 6, 6), np.nan)
+    if not cov_file.is_file():
+        return EstimateTrack(traj, cov, np.zeros(len(traj.t), dtype=bool), None)
+    t_rows, rows = read_covariance_csv(cov_file)
+    order = np.argsort(t_rows, kind="stable")
+    index = match_times(traj.t, t_rows[order])
+    matched = index >= 0
+    cov[matched] = rows[order][index[matched]]
+    return EstimateTrack(traj, cov, matched, cov_file, len(t_rows))
+
+
+def read_estimates(path: str | Path) -> list[PoseEstimate]:
+    """A TUM trajectory and its `.cov.csv` as PoseEstimates (NaN covariance where no row matched)."""
+    return read_estimate_track(path).estimates()
 
 
 def write_covariance_csv(path: str | Path, estimates: Iterable[PoseEstimate]) -> None:

@@ -176,9 +176,12 @@ class DatasetWriter:
     >>> # with DatasetWriter("out/run", meta) as w: w.imu(sample); w.frame(rgbd); ...
     """
 
-    def __init__(self, out_dir: str | Path, meta: DatasetMeta, force: bool = False, encode_workers: int = 2) -> None:
+    def __init__(self, out_dir: str | Path, meta: DatasetMeta, force: bool = False, encode_workers: int = 2,
+                 images: bool = True) -> None:
         self.out_dir = Path(out_dir).absolute()
         self.meta = meta
+        #: write the camera's PNGs (False: `frame` records nothing; cam0/depth0 keep only their sensor.yaml)
+        self.images = images
         self.force = force
         self.stats = WriterStats()
         if self.out_dir.exists() and not force:
@@ -208,7 +211,7 @@ class DatasetWriter:
             "imu0": IMU_HEADER, "gps0": GPS_HEADER, "mag0": MAG_HEADER, "baro0": BARO_HEADER,
             "setpoint0": SETPOINT_HEADER, "actuator0": ACTUATOR_HEADER, "state_groundtruth_estimate0": GT_HEADER,
         }
-        if self.meta.intrinsics is not None:
+        if self.meta.intrinsics is not None and self.images:
             specs["cam0"] = CAM_HEADER
             specs["depth0"] = CAM_HEADER
             (mav / "cam0" / "data").mkdir(parents=True)
@@ -310,6 +313,8 @@ class DatasetWriter:
             raise DatasetError("DatasetWriter.frame: the meta has no camera intrinsics, so no cam0/depth0")
         if frame.depth_scale != DEPTH_SCALE:
             raise DatasetError(f"DatasetWriter.frame: depth_scale must be {DEPTH_SCALE:g}, got {frame.depth_scale}")
+        if not self.images:
+            return
         ns = seconds_to_ns(frame.t)
         name = f"{ns}.png"
         # copies: the encoder threads must not see a caller reuse or modify the arrays (~0.2 ms a frame)
@@ -444,10 +449,11 @@ class DatasetWriter:
             self._write_text("mav0/depth0/sensor.yaml", dump_yaml({
                 "sensor_type": "depth", "comment": "16-bit PNG aligned to cam0; value / depth_scale = metres; "
                 "0 = invalid", **camera, "depth_scale": DEPTH_SCALE, "max_range_m": float(m.depth_max_m)}))
-            for relative, text in tum_lists(self._frames, DEPTH_SCALE).items():
-                self._write_text(f"tum/{relative}", text)
-            self._write_text("tum/orbslam3_rgbd.yaml", orbslam3_rgbd_settings(
-                k, m.camera_rate_hz, DEPTH_SCALE, m.depth_baseline_m, m.depth_max_m))
+            if self.images:
+                for relative, text in tum_lists(self._frames, DEPTH_SCALE).items():
+                    self._write_text(f"tum/{relative}", text)
+                self._write_text("tum/orbslam3_rgbd.yaml", orbslam3_rgbd_settings(
+                    k, m.camera_rate_hz, DEPTH_SCALE, m.depth_baseline_m, m.depth_max_m))
         self._write_text("tum/kalibr_imu.yaml", dump_yaml({
             "rostopic": "/imu0", "update_rate": float(m.imu_rate_hz),
             **{k: float(v) for k, v in m.imu_noise.items()}}))

@@ -1,4 +1,4 @@
-"""The closed loop with every estimator online (`skytwin.app.closed_loop.fly`), short and in-process twin.
+"""The closed loop with every estimator online (`skytwin.flight.closed_loop.fly`), short and in-process twin.
 
 What it must show: the vehicle flies on the twin EKF's output (never on truth) and stays near the truth; the
 online VIO is the same VIO as offline (replaying the recorded dataset gives the same keyframes); the
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skytwin.app.closed_loop import LoopOptions, fly
-from skytwin.app.run import load_run_scenario
+from skytwin.flight.closed_loop import LoopOptions, fly
+from skytwin.flight.run import load_run_scenario
 
 DURATION_S = 14.0  # past the GPS alignment (~9-10 s on `default`)
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from skytwin.app.run import INCOMPLETE, METHODS, RunOptions, run
 from skytwin.core.errors import ConfigError, DatasetError
+from skytwin.flight.run import INCOMPLETE, METHODS, RunOptions, run
 
 DURATION_S = 12.0  # short, but enough travel for every method to initialise (GPS heading needs 8 m)
 
@@ -120,7 +120,7 @@ def test_unwritable_out(tmp_path) -> None:
 
 @pytest.mark.parametrize("error", [KeyboardInterrupt(), OSError(errno.ENOSPC, "No space left on device")])
 def test_interrupted_or_full_disk_is_marked_and_rerun_restarts(tmp_path, monkeypatch, error) -> None:
-    import skytwin.app.closed_loop as closed_loop
+    import skytwin.flight.closed_loop as closed_loop
 
     def boom(*args, **kwargs):
         (tmp_path / "o.partial" / "half-written").write_text("x")
@@ -165,7 +165,7 @@ def test_same_seed_same_metrics(run_out, tmp_path) -> None:
 def test_pacer_paces_at_sensor_rate_and_reports_lag() -> None:
     import time
 
-    from skytwin.app.run import Pacer
+    from skytwin.flight.pacing import Pacer
 
     pacer = Pacer(True, "test")
     t0 = time.monotonic()

@@ -13,7 +13,7 @@ import pytest
 
 @pytest.fixture(scope="module")
 def replay_inputs(tmp_path_factory) -> tuple[Path, Path]:
-    from skytwin.app.generate import generate
+    from skytwin.flight.generate import generate
     from skytwin.fusion.run import fuse_gps_imu
     from skytwin.io.trajectory import write_tum_estimates
 
@@ -50,8 +50,9 @@ def test_byte_identical_without_truth(replay_inputs, tmp_path: Path) -> None:
 def test_replay_output_is_close_to_truth(replay_inputs) -> None:
     import numpy as np
 
-    from skytwin.app.twin_flight import read_estimates, twin_replay
+    from skytwin.io.trajectory import read_estimates
     from skytwin.io.truth import TruthReader
+    from skytwin.twin.replay import twin_replay
 
     dataset, measurement = replay_inputs
     result = twin_replay(dataset, read_estimates(str(measurement)))

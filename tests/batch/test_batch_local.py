@@ -9,8 +9,8 @@ import pytest
 import yaml
 from batch_helpers import assert_same_tree, sequence_folders, write_spec
 
-from skytwin.app.batch import generate_batch
 from skytwin.batch.checksums import verify_checksums
+from skytwin.batch.runner import generate_batch
 from skytwin.core.errors import BatchError
 from skytwin.core.scenario import Scenario
 

@@ -18,8 +18,8 @@ from batch_helpers import write_spec
 
 pytest.importorskip("ray", reason="ray is not installed (pip install 'skytwin[ray]'; it is in the dev extra)")
 
-from skytwin.app.batch import generate_batch  # noqa: E402
 from skytwin.batch.ray_cluster import LoopbackRayCluster  # noqa: E402
+from skytwin.batch.runner import generate_batch  # noqa: E402
 
 LOOPBACK_HEX = {"0100007F", "00000000000000000000000001000000", "0000000000000000FFFF00000100007F"}
 

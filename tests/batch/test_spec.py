@@ -52,7 +52,7 @@ def test_bad_spec_names_field_path_and_value(tmp_path, patch, path, value):
 
 
 def test_unknown_base_scenario_is_a_clear_error(tmp_path):
-    from skytwin.app.batch import generate_batch
+    from skytwin.batch.runner import generate_batch
 
     with pytest.raises(ConfigError, match="no-such-scenario"):
         generate_batch(_write(tmp_path, {"name": "x", "count": 1, "base_scenario": "no-such-scenario"}),

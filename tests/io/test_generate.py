@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import yaml
 
-from skytwin.app.generate import build_trajectory, generate
 from skytwin.core.scenario import load_scenario, scenario_names
+from skytwin.flight.generate import generate
+from skytwin.flight.rig import build_trajectory
 from skytwin.io.euroc import EurocReader
 from skytwin.io.truth import TruthReader
 

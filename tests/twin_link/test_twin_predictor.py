@@ -14,9 +14,9 @@ from twin_link_helpers import free_port, make_estimates, make_imu, make_setpoint
 
 from skytwin.core.measurements import PoseEstimate, Setpoint
 from skytwin.core.scenario import load_scenario
+from skytwin.twin.predictor import MujocoTwinPredictor, SetpointPredictor, TwinPredictorOptions
 from skytwin.twin_link.options import TwinServerOptions, VehicleLinkOptions
 from skytwin.twin_link.twin import TwinServer
-from skytwin.twin_link.twin_predictor import MujocoTwinPredictor, SetpointPredictor, TwinPredictorOptions
 from skytwin.twin_link.vehicle import VehicleLink, merge_streams
 
 SEED = 3  # a tuning seed (0–99)
@@ -104,7 +104,7 @@ def test_twin_flies_the_setpoints_it_is_sent() -> None:
 
 @pytest.fixture(scope="module")
 def aggressive_flight():
-    from skytwin.app.twin_flight import TwinFlightOptions, fly_twin
+    from skytwin.flight.stand_in import TwinFlightOptions, fly_twin
 
     return fly_twin("aggressive", TwinFlightOptions(seed=SEED, duration_s=40.0, faults=False))
 
@@ -181,7 +181,8 @@ FLIGHT = {"seed": SEED, "duration_s": 20.0, "control": "twin_ekf", "bias_sigma_m
 
 
 def _flight_over_link(twin_process, key_file: Path, key: bytes, tmp_path: Path, mode: str):
-    from skytwin.app.twin_flight import RemoteTwin, TwinFlightOptions, fly_twin
+    from skytwin.flight.stand_in import TwinFlightOptions, fly_twin
+    from skytwin.twin.remote import RemoteTwin
 
     options = tmp_path / f"{mode}.yaml"
     options.write_text(f"resync_mode: {mode}\n")
@@ -195,7 +196,7 @@ def _flight_over_link(twin_process, key_file: Path, key: bytes, tmp_path: Path, 
 
 
 def _in_process(mode: str):
-    from skytwin.app.twin_flight import TwinFlightOptions, fly_twin
+    from skytwin.flight.stand_in import TwinFlightOptions, fly_twin
 
     return fly_twin("paper", TwinFlightOptions(**FLIGHT, no_twin_ablation=False),
                     predictors={"twin": MujocoTwinPredictor(TwinPredictorOptions(resync_mode=mode))})

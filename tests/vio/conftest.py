@@ -20,8 +20,8 @@ SEQUENCE_S = 14.0
 
 @pytest.fixture(scope="session")
 def sequence(tmp_path_factory) -> Path:
-    """A 14 s `default` flight (seed 7) with camera, written by `skytwin.app.generate`."""
-    from skytwin.app.generate import generate
+    """A 14 s `default` flight (seed 7) with camera, written by `skytwin.flight.generate`."""
+    from skytwin.flight.generate import generate
 
     out = tmp_path_factory.mktemp("vio") / "default_s7"
     generate("default", out, duration_s=SEQUENCE_S, seed=SEQUENCE_SEED, progress=False)

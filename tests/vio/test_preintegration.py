@@ -16,8 +16,8 @@ from skytwin.vio.propagation import Propagator, preintegration_params
 @pytest.fixture(scope="module")
 def clean_imu_flight(tmp_path_factory):
     """The `aggressive` flight (large rates), 400 Hz IMU with every error term off, no camera, 20 s."""
-    from skytwin.app.generate import generate
     from skytwin.core.scenario import load_scenario
+    from skytwin.flight.generate import generate
 
     scenario = load_scenario("aggressive")
     imu = scenario.imu.model_copy(update=dict(rate_hz=400, gyro_noise_density=0.0, gyro_bias_instability=0.0,

@@ -2,7 +2,7 @@
 
     result = generate_batch("assets/batch/example.yaml", "out/batch", executor="ray", address="127.0.0.1:6379")
 
-One task per sequence (`skytwin.app.batch_task.run_sequence`). The driver alone writes `OUT/manifest.json`
+One task per sequence (`skytwin.batch.task.run_sequence`). The driver alone writes `OUT/manifest.json`
 (atomically, under an exclusive lock on the folder), so a rerun knows what finished:
 - a sequence the manifest records as finished, from the same plan, whose folder still matches its checksum
   is skipped (never regenerated, never overwritten); a changed folder or a different plan is an error;
@@ -27,10 +27,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from skytwin.app.batch_task import STAGING_DIR, SequenceJob, run_sequence
 from skytwin.batch.checksums import verify_checksums
 from skytwin.batch.manifest import BatchLock, Manifest
 from skytwin.batch.spec import BatchSpec, load_batch_spec
+from skytwin.batch.task import STAGING_DIR, SequenceJob, run_sequence
 from skytwin.batch.variation import SequencePlan, plan_sequence
 from skytwin.core.config import load_yaml
 from skytwin.core.errors import BatchError, SkytwinError

@@ -1,7 +1,7 @@
 """The ground twin in its own process: `skytwin twin serve --predictor mujoco --lockstep` on a local UDP port.
 
-Started by the closed loop (`skytwin.app.closed_loop`) with a fresh signing key shared by file; the vehicle
-side talks to it through `skytwin.app.twin_flight.RemoteTwin`.
+Started by the closed loop (`skytwin.flight.closed_loop`) with a fresh signing key shared by file; the vehicle
+side talks to it through `skytwin.flight.stand_in.RemoteTwin`.
 """
 
 from __future__ import annotations

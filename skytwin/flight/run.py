@@ -1,7 +1,7 @@
 """`skytwin run`, the main job: one closed-loop flight with every estimator online, evaluation, report.
 
 Stages (each one function call, each with a progress bar):
-1. **flight** (`skytwin.app.closed_loop.fly`): the "real" vehicle (the scenario's parameter errors and wind)
+1. **flight** (`skytwin.flight.closed_loop.fly`): the "real" vehicle (the scenario's parameter errors and wind)
    flies the mission with its controller closed on `gps_vo_imu_twin`, never on truth, while every sensor is
    recorded into `dataset/` (EuRoC + TUM). Online in the loop: the rendered RGB-D frames and the IMU feed
    the VIO; the VIO, the GPS and the magnetometer feed both pose graphs (`gps_vo_imu`, `gps_vo_imu_naive`);
@@ -9,7 +9,7 @@ Stages (each one function call, each with a progress bar):
    signed MAVLink link, lock-step on simulation time) feed the twin EKF, whose output the controller flies.
 2. **methods**: `vo_imu`, `gps_vo_imu`, `gps_vo_imu_naive`, `gps_vo_imu_twin` are the loop's causal outputs
    (the same code offline gives the same keyframe outputs); `gps_imu` runs over the recorded dataset.
-3. **eval** (`skytwin.eval.evaluate`) and **report** (`skytwin.app.report`).
+3. **eval** (`skytwin.eval.evaluate`) and **report** (`skytwin.flight.report`).
 
 Outputs go to `OUT.partial/` with an `INCOMPLETE` marker; only a finished run is renamed to `OUT` (an older
 `OUT` is replaced then). A failed or interrupted run leaves `OUT.partial/INCOMPLETE` saying why; a rerun
@@ -32,6 +32,7 @@ import numpy as np
 
 from skytwin.core.errors import ConfigError, DatasetError, SkytwinError
 from skytwin.core.scenario import Scenario, load_scenario
+from skytwin.flight.pacing import Pacer, progress_bar
 
 log = logging.getLogger(__name__)
 
@@ -71,41 +72,6 @@ class RunResult:
     timing: dict[str, float] = field(default_factory=dict)
 
 
-class Pacer:
-    """Wall-clock pacing at sensor rate for `--realtime` (a no-op otherwise): `wait(t)` sleeps until the
-    stage's wall time since its first call reaches simulation time `t` minus the first t."""
-
-    def __init__(self, enabled: bool, stage: str = "") -> None:
-        self.enabled, self.stage = enabled, stage
-        self._t0: tuple[float, float] | None = None
-        self.max_lag_s = 0.0  #: how far the stage fell behind sensor time [s] (a machine too slow for real time)
-        self._warned = False
-
-    def wait(self, t: float) -> None:
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if self._t0 is None:
-            self._t0 = (now, t)
-            return
-        ahead = (t - self._t0[1]) - (now - self._t0[0])
-        if ahead > 0:
-            time.sleep(ahead)
-        else:
-            self.max_lag_s = max(self.max_lag_s, -ahead)
-            if -ahead > 1.0 and not self._warned:
-                self._warned = True
-                log.warning("--realtime: stage %s is %.1f s behind sensor time (this machine is too slow or "
-                            "too loaded to run it at sensor rate)", self.stage or "?", -ahead)
-
-
-def _bar(progress: bool, desc: str, total: float, unit: str):
-    from tqdm import tqdm
-
-    fmt = "{l_bar}{bar}| {n:.1f}/{total:.0f} " + unit + " [{elapsed}<{remaining}]"
-    return tqdm(total=total, desc=desc, unit=unit, disable=not progress, bar_format=fmt, leave=True, mininterval=1.0)
-
-
 # ---- stage 2: the methods' trajectories -------------------------------------------------------------------------
 def collect_methods(dataset: Path, flight, progress: bool = True) -> dict:
     """{name: FusionResult} for every method of the flight: `vo_imu`, `gps_vo_imu`, `gps_vo_imu_naive` and
@@ -115,7 +81,7 @@ def collect_methods(dataset: Path, flight, progress: bool = True) -> dict:
 
     online = flight.online
     vio_track = VioTrack.from_estimates(online.vio_keyframes)
-    bar = _bar(progress, "2/3 gps_imu + vo_imu", 2, "methods")
+    bar = progress_bar(progress, "2/3 gps_imu + vo_imu", 2, "methods")
     try:
         out = {"gps_imu": fr.fuse_gps_imu(dataset)}
         bar.update(1)
@@ -131,10 +97,6 @@ def collect_methods(dataset: Path, flight, progress: bool = True) -> dict:
     for result in out.values():
         fr.check_coverage(result, t0, t1)
     return out
-
-
-def _rms(err: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.sum(np.square(err), axis=1)))) if len(err) else float("nan")
 
 
 # ---- the job ---------------------------------------------------------------------------------------------------
@@ -171,7 +133,7 @@ def load_run_scenario(name: str, duration_s: float | None, seed: int | None) -> 
                     scenario.name, scenario.duration_s, scenario.duration_s)
         duration_s = scenario.duration_s
     scenario = scenario.with_overrides(duration_s=duration_s, seed=seed)
-    from skytwin.app.closed_loop import LoopOptions, twin_ekf_options
+    from skytwin.flight.closed_loop import LoopOptions, twin_ekf_options
 
     twin_ekf_options(scenario, LoopOptions())  # a bad twin_ekf field fails here, before anything flies
     return scenario
@@ -222,9 +184,9 @@ def run(options: RunOptions) -> RunResult:
 
 
 def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResult:
-    from skytwin.app.closed_loop import LoopOptions, fly
-    from skytwin.app.report import write_report
     from skytwin.eval.evaluate import evaluate
+    from skytwin.flight.closed_loop import LoopOptions, fly
+    from skytwin.flight.report import write_report
     from skytwin.io.trajectory import write_tum, write_tum_estimates
     from skytwin.io.truth import TruthReader
 
@@ -245,7 +207,7 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     lap("methods", t0)
 
     t0 = time.perf_counter()
-    bar = _bar(options.progress, "3/3 eval + report", 2, "steps")
+    bar = progress_bar(options.progress, "3/3 eval + report", 2, "steps")
     traj_dir = work / "trajectories"
     traj_dir.mkdir()
     paths = []
@@ -304,8 +266,9 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
 
 
 def _rms_finite(err: np.ndarray) -> float:
-    ok = np.isfinite(err).all(axis=1)
-    return _rms(err[ok])
+    from skytwin.eval.metrics import rmse
+
+    return rmse(err[np.isfinite(err).all(axis=1)])
 
 
 def summary_table(metrics: dict) -> str:

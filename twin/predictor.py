@@ -327,7 +327,7 @@ def kalman_resync(position_world, quat_wxyz, velocity_world, P: np.ndarray, e: P
     twin's velocity variance after `tau_s` since its last re-sync. Returns (p, q, v, covariance after).
 
     A pure function of what the link carries (the twin's prediction and covariance, the estimate), so the
-    vehicle side can reproduce the state the twin re-synced to (`skytwin.app.twin_flight.RemoteTwin`)."""
+    vehicle side can reproduce the state the twin re-synced to (`skytwin.flight.stand_in.RemoteTwin`)."""
     o = options
     cov = np.array(e.covariance, dtype=float)
     R = np.zeros((6, 6))

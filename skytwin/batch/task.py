@@ -37,9 +37,9 @@ class SequenceJob:
 
 def run_sequence(job: SequenceJob) -> dict[str, Any]:
     """Generate one sequence and commit it to `OUT/NAME`; returns checksum, sizes and timing."""
-    from skytwin.app.generate import generate
     from skytwin.batch.checksums import write_checksums
     from skytwin.batch.variation import SequencePlan, build_variant_playground, effect_params_of
+    from skytwin.flight.generate import generate
     from skytwin.io.sensor_yaml import dump_yaml
 
     t0 = time.perf_counter()

@@ -1,0 +1,287 @@
+"""The closed-loop flight of `skytwin run`: every estimator online, the twin in its own process, a dataset.
+
+The one place that joins simulator and estimators. A composition of the rig (`skytwin.flight.rig`), two
+sinks (the dataset writer and the online estimator's stream) and the twin loop (`skytwin.twin.loop`). Per
+physics step, in hook order:
+- **IMU** (100 Hz): recorded; the IMU model's sample → the rate loop's gyro, the online estimator, the twin.
+- **setpoints** (`setpoint_rate_hz`): the trajectory's setpoint → the twin, the setpoint baseline.
+- **estimate** (`estimate_rate_hz`): the online estimator's causal `gps_vo_imu_naive` or `gps_vo_imu`
+  (`measurement`) → the twin loop (the twin's prediction for that time, over the signed MAVLink link in
+  lock-step; the twin EKF) → the controller. The flight is closed on `gps_vo_imu_twin`, never on truth.
+- **mag, baro, GPS**: recorded; the magnetometer and GPS also go to the online estimator.
+- **camera** (20 Hz): the frame is rendered now and delivered one camera period later (the renderer's
+  pipeline): recorded and handed to the online VIO then.
+
+Until the online estimator has its first ENU estimate (the VIO's first keyframe and the first GPS fix,
+≈ 0.3 s), the vehicle waits on the ground with its motors off (`EstimateSource.ready`).
+
+The "real" vehicle has the scenario's parameter errors and wind; the twin (`MujocoTwinPredictor` in the
+`skytwin twin serve` process) has the nominal parameters and still air. The truth is read here only to
+record the dataset's evaluation files and, after the fact, the per-estimate truth for scoring.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from skytwin.core.errors import SkytwinError
+from skytwin.core.measurements import ImuSample, PoseEstimate
+from skytwin.core.scenario import Scenario
+
+log = logging.getLogger(__name__)
+LAUNCH_PAD_HEIGHT_M = 0.0  #: ENU height of the ground where the vehicle takes off (the playground's ground)
+ROWS = ("t", "truth", "z", "ekf", "status", "twin", "setpoint")
+
+
+@dataclass
+class LoopOptions:
+    """The closed loop's settings (rates in Hz)."""
+
+    measurement: str = "gps_vo_imu_naive"  #: the twin EKF's measurement: gps_vo_imu_naive (paper) or gps_vo_imu
+    estimate_rate_hz: float = 10.0
+    setpoint_rate_hz: float = 50.0
+    twin: str = "process"  #: "process" (its own process over the signed link) or "in_process" (tests)
+    link_guard_s: float = 30.0  #: lock-step wall-clock guard per twin answer [s]
+    #: TwinEkfOptions overrides for the online pipeline (tuned on `default`, seed 0): the twin's acceleration
+    #: error at 10 Hz (Q_v), the GPS-fused estimate's slow error that its own covariance does not show (R
+    #: floor), and a shorter rollback (it must not reach back before the GPS alignment)
+    ekf_options: dict = field(default_factory=lambda: {"q_velocity_sigma_m_s": 0.5, "r_floor_m": 0.7,
+                                                        "rollback_min_s": 10.0})
+    images: bool = True  #: record the camera's PNGs (False: the frames still feed the VIO; no images written)
+
+
+@dataclass
+class FlightRecord:
+    """What the loop did, per estimate time (arrays N×3 unless said): the dataset, the truth (scoring only),
+    the measurement the EKF got, the EKF output the controller flew on, the predictions, the online
+    estimator's full result and the link's figures."""
+
+    dataset: Path
+    t: np.ndarray
+    truth: np.ndarray
+    measurement: np.ndarray  #: NaN rows before the estimator was ready
+    control: np.ndarray  #: the twin EKF output (gps_vo_imu_twin)
+    ekf_status: list[str]
+    twin_prediction: np.ndarray
+    setpoint_prediction: np.ndarray
+    twin_estimates: list[PoseEstimate]  #: gps_vo_imu_twin, causal (what the controller flew on)
+    online: object  #: skytwin.fusion.online.OnlineResult
+    wind_mean_m_s: float
+    truth_params_differ: bool
+    wall_s: float
+    armed_at_s: float = float("nan")
+    link: dict = field(default_factory=dict)
+    ekf_records: list = field(default_factory=list)  #: the twin EKF's `TwinEkfRecord`s, one per step
+    sample_frames: list = field(default_factory=list)  #: a few recorded RGB-D frames, for the report
+
+
+def twin_ekf_options(scenario: Scenario, options: LoopOptions):
+    """The loop's TwinEkfOptions: its defaults, then the scenario's `twin_ekf`, then the measurement chosen;
+    a ConfigError naming the scenario for a bad field."""
+    from skytwin.core.config import validate
+    from skytwin.fusion.twin_ekf import TwinEkfOptions
+
+    data = {**options.ekf_options, **scenario.twin_ekf, "measurement": options.measurement}
+    return validate(TwinEkfOptions, data, f"scenario {scenario.name!r}: twin_ekf")
+
+
+def online_estimator(rig):
+    """The online GPS/VIO estimator, told what a real vehicle's estimator knows: the camera mount, the
+    IMU's datasheet noise, the receiver latency, the local declination (as a dataset's sensor.yaml files
+    say), and the launch pad (the ground at ENU height 0, from the site's survey like the origin, the body
+    resting on its box: the nominal model's height, not the truth's); never the vehicle's truth."""
+    from skytwin.fusion.online import OnlineGpsVio
+    from skytwin.fusion.options import PoseGraphOptions
+    from skytwin.vehicle.params import load_nominal_params
+    from skytwin.vio.options import VioConfig
+
+    scenario = rig.scenario
+    noise = rig.sensors.imu.kalibr_noise()
+    imu = {k: float(v) for k, v in noise.items() if k in ("gyroscope_noise_density", "accelerometer_noise_density",
+                                                          "gyroscope_random_walk", "accelerometer_random_walk",
+                                                          "rate_hz")}
+    vio_config = VioConfig.from_dict({"T_body_camera": rig.T_body_camera.tolist(), "imu": imu},
+                                     "closed-loop VIO config")
+    origin = {"latitude": float(scenario.origin.latitude), "longitude": float(scenario.origin.longitude),
+              "altitude": float(scenario.origin.altitude)}
+    rest_height_m = load_nominal_params().body.box_size_m[2] / 2.0
+    return OnlineGpsVio(vio_config, origin, float(scenario.gps.latency_s),
+                        PoseGraphOptions(takeoff_height_m=LAUNCH_PAD_HEIGHT_M + rest_height_m),
+                        declination_deg=float(scenario.mag.declination_deg))
+
+
+class _TwinProcess:
+    """The twin: `skytwin twin serve` in its own process over the signed link (a fresh key for this run,
+    shared by file in `work`), or in this process (`in_process`, for tests)."""
+
+    def __init__(self, options: LoopOptions, work: Path) -> None:
+        from skytwin.twin.predictor import MujocoTwinPredictor
+
+        self.proc, self.key_file = None, None
+        if options.twin != "process":
+            self.twin = MujocoTwinPredictor()
+            return
+        from skytwin.twin.process import free_udp_port, start_twin_process
+        from skytwin.twin.remote import RemoteTwin
+        from skytwin.twin_link.keys import create_key_file
+
+        self.key_file = work / "link.key"
+        key = create_key_file(self.key_file)
+        port = free_udp_port()
+        self.proc = start_twin_process(port, self.key_file, work / "twin.log")
+        self.twin = RemoteTwin(f"udpout:127.0.0.1:{port}", key, guard_s=options.link_guard_s)
+
+    def stop(self, link: dict) -> None:
+        """Stop the twin process (its final JSON goes into `link`); the key is not an output."""
+        if self.proc is None:
+            return
+        from skytwin.twin.process import last_json, stop_process
+
+        link["twin_process"] = last_json(stop_process(self.proc))
+        self.key_file.unlink(missing_ok=True)
+
+
+class ClosedLoop:
+    """One closed-loop flight (module docstring): built by `fly`, which runs it once."""
+
+    def __init__(self, scenario: Scenario, out: Path, work: Path, options: LoopOptions, pacer) -> None:
+        from skytwin.flight.rig import Rig
+        from skytwin.fusion.twin_ekf import TwinEkf
+        from skytwin.io.writer import DatasetWriter
+        from skytwin.twin.loop import TwinLoop
+        from skytwin.twin.predictor import SetpointPredictor
+        from skytwin.vehicle.state_source import EstimateSource
+
+        self.scenario, self.options, self.pacer = scenario, options, pacer
+        ekf_options = twin_ekf_options(scenario, options)
+        self.rig = Rig.build(scenario, camera=True)
+        self.loop_imu = self.rig.online_imu()  # the same stream "imu0", measured one sample at a time
+        self.estimator = online_estimator(self.rig)
+        self.writer = DatasetWriter(out, self.rig.dataset_meta(), force=False, encode_workers=2,
+                                    images=options.images)
+        self.twin_process = _TwinProcess(options, work)
+        self.baseline = SetpointPredictor()
+        self.loop = TwinLoop({"twin": self.twin_process.twin, "setpoint": self.baseline}, TwinEkf(ekf_options))
+        self.gyro = np.zeros(3)
+        self.source = EstimateSource(lambda: self.gyro, max_age_s=2.0)
+        self.driver = self.rig.driver(self.source)
+        self.rows: dict[str, list] = {k: [] for k in ROWS}
+        self.armed_at_s = float("nan")
+        self.twin_estimates: list[PoseEstimate] = []
+
+    def wire(self, bar) -> None:
+        from skytwin.flight.sinks import DatasetSink, StreamSink
+
+        s, o, est = self.scenario, self.options, self.estimator
+        last_frame_t = round(s.duration_s * s.camera.rate_hz) / s.camera.rate_hz
+        stream = StreamSink(mag=est.add_mag, gps=est.add_gps, last_frame_t=last_frame_t,
+                            frame=lambda frame, last: est.add_frame(frame, force_keyframe=last))
+        step = 1.0 / s.camera.rate_hz
+
+        def tick(t: float) -> None:
+            bar.update(min(step, bar.total - bar.n))
+            self.pacer.wait(t)
+
+        self.rig.wire(self.driver, [DatasetSink(self.writer, self.rig.sensors.imu), stream],
+                      loop_hooks=[(s.imu.rate_hz, self.on_imu), (o.setpoint_rate_hz, self.on_setpoint),
+                                  (o.estimate_rate_hz, self.on_estimate)], on_camera_tick=tick)
+
+    # -- hooks ------------------------------------------------------------------------------------------------
+    def on_imu(self, t: float, d) -> None:
+        sample: ImuSample = self.loop_imu.measure(d.sim.state())
+        self.gyro = np.asarray(sample.gyro_rad_s)
+        self.estimator.add_imu(sample)
+        self.loop.twin.update_imu(sample)
+
+    def on_setpoint(self, t: float, d) -> None:
+        setpoint = self.rig.trajectory.setpoint(t)
+        self.loop.twin.update_setpoint(setpoint)
+        self.baseline.update_setpoint(setpoint)
+
+    def on_estimate(self, t: float, d) -> None:
+        z, v_body = self.estimator.estimate_and_body_velocity(t, self.options.measurement)
+        self.rows["t"].append(t)
+        self.rows["truth"].append(d.sim.state().position_world)  # scoring only, after the fact
+        self.rows["setpoint"].append(_position(self.baseline.predict(t)))
+        if z is None and np.isnan(self.armed_at_s):  # not ready yet: nothing to send or fly on (motors off)
+            self._record(None, None, None, "not_ready")
+            return
+        if z is None:  # the measurement's estimator failed in flight: the EKF carries on with the twin alone
+            step = self.loop.coast(t)
+        else:
+            if np.isnan(self.armed_at_s):
+                self.armed_at_s = t
+                log.info("closed loop: estimator ready at t=%.2f s; motors armed", t)
+            measured = PoseEstimate(t, z.position_world, z.quat_wxyz, z.covariance, None, status=z.status)
+            step = self.loop.step(z, measured=measured, velocity_body=v_body, t=t)
+        out = step.output
+        self.source.push(out)
+        self.twin_estimates.append(out)
+        prediction = step.predictions.get("twin")
+        self._record(z, out, prediction, out.status)
+        if z is not None and log.isEnabledFor(logging.DEBUG) and abs(t - round(t)) < 1e-6:
+            true_p = self.rows["truth"][-1]
+            log.debug("t=%5.1f truth %s | errors: z %s (%s) ekf %s (%s) twin %s", t, np.round(true_p, 2),
+                      np.round(z.position_world - true_p, 2), z.status, np.round(out.position_world - true_p, 2),
+                      out.status, np.round(_position(prediction) - true_p, 2))
+
+    def _record(self, z, out, prediction, status: str) -> None:
+        self.rows["z"].append(_position(z))
+        self.rows["ekf"].append(_position(out))
+        self.rows["twin"].append(_position(prediction))
+        self.rows["status"].append(status)
+
+    # -- the flight -------------------------------------------------------------------------------------------
+    def run(self, bar) -> tuple[Path, object, dict]:
+        """Fly to the scenario's end; (dataset folder, online estimator result, link figures)."""
+        link: dict = {}
+        try:
+            try:
+                self.driver.run_until(self.scenario.duration_s)
+                twin = self.loop.twin
+                twin.finish()  # close the link first: the twin process exits when idle
+                link = twin.link_summary()
+                path = self.rig.finish(self.driver)  # the recorded data are kept even if an estimator failed
+                online = self.estimator.finish()
+            except BaseException:
+                self.rig.abort()
+                raise
+            finally:
+                bar.close()
+                self.rig.close()
+        finally:
+            self.twin_process.stop(link)
+        return path, online, link
+
+    def record(self, path: Path, online, link: dict, wall_s: float) -> FlightRecord:
+        arr = {k: np.array(self.rows[k]) for k in ROWS if k != "status"}
+        return FlightRecord(path, arr["t"], arr["truth"], arr["z"], arr["ekf"], self.rows["status"], arr["twin"],
+                            arr["setpoint"], self.twin_estimates, online, self.rig.wind_mean_m_s,
+                            self.rig.truth_params_differ, wall_s, self.armed_at_s, link,
+                            list(self.loop.ekf.records))
+
+
+def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,
+        pacer=None) -> FlightRecord:
+    """Fly `scenario` closed on gps_vo_imu_twin and record its dataset into `out` (see the module docstring).
+    `work` holds the link key (deleted after) and `twin.log`."""
+    from skytwin.flight.pacing import Pacer, progress_bar
+
+    o = options or LoopOptions()
+    if o.measurement not in ("gps_vo_imu_naive", "gps_vo_imu"):
+        raise SkytwinError(f"closed loop: measurement must be gps_vo_imu_naive or gps_vo_imu, got {o.measurement!r}")
+    wall0 = time.perf_counter()
+    loop = ClosedLoop(scenario, out, work, o, pacer or Pacer(False))
+    bar = progress_bar(progress, "1/3 flight", round(scenario.duration_s, 3), "sim-s")
+    loop.wire(bar)
+    path, online, link = loop.run(bar)
+    return loop.record(path, online, link, time.perf_counter() - wall0)
+
+
+def _position(estimate: PoseEstimate | None) -> np.ndarray:
+    return np.full(3, np.nan) if estimate is None else np.asarray(estimate.position_world, dtype=float)

@@ -1,0 +1,246 @@
+"""The rig: everything simulated in one flight, built from a `Scenario`, feeding pluggable sinks.
+
+A `Rig` holds the playground, the "real" vehicle (the scenario's true parameter errors and wind: truth, for
+the evaluation files only), its mission, the sensor suite, the RGB-D camera and its mount. `wire` puts its
+streams on a `FlightDriver` (every sample lands on a physics step):
+1. the IMU instants (`imu_state` to every sink), then any hooks the caller adds (a closed loop's estimator
+   and twin), in the order given;
+2. the sensor → stream table `SENSOR_STREAMS` (magnetometer, barometer, GPS): the one place that wires a
+   sensor to the sinks;
+3. the camera at its rate: a frame is rendered now and delivered to the sinks one camera period later,
+   while its effects run on the camera's worker and the physics goes on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skytwin.core.scenario import Scenario
+from skytwin.flight.camera import camera_intrinsics, camera_motion, camera_mount, camera_pose
+from skytwin.flight.sinks import Sink
+
+#: playground boxes that hide GPS satellites (the rest are too small to matter)
+GPS_BLOCKING_KINDS = ("building", "stand")
+STAGES = ("sensors", "render", "effects", "write_wait")  #: main-thread wall time the rig accounts [s]
+
+
+@dataclass(frozen=True)
+class SensorStream:
+    """One row of the sensor → stream table: the scenario's rate for it, its model in the suite, the sink
+    method that takes its samples."""
+
+    name: str
+    rate_hz: Callable[[Scenario], float]
+    model: Callable[[object], Callable]
+    sink_method: str
+
+
+SENSOR_STREAMS: tuple[SensorStream, ...] = (
+    SensorStream("mag0", lambda s: s.mag.rate_hz, lambda suite: suite.mag.measure, "mag"),
+    SensorStream("baro0", lambda s: s.baro.rate_hz, lambda suite: suite.baro.measure, "baro"),
+    SensorStream("gps0", lambda s: s.gps.rate_hz, lambda suite: suite.gps.fix, "gps"),
+)
+
+
+def gps_footprints(layout) -> list:
+    """The playground's GPS-blocking boxes as building footprints for the sky mask."""
+    from skytwin.vehicle.sensors.sky import BuildingFootprint
+
+    out = []
+    for box in layout.boxes:
+        if box.kind not in GPS_BLOCKING_KINDS:
+            continue
+        (x, y, z), (sx, sy, sz) = box.center, box.size
+        c, s = math.cos(box.yaw_rad), math.sin(box.yaw_rad)
+        corners = np.array([[-sx / 2, -sy / 2], [sx / 2, -sy / 2], [sx / 2, sy / 2], [-sx / 2, sy / 2]])
+        xy = corners @ np.array([[c, s], [-s, c]]) + [x, y]
+        out.append(BuildingFootprint(xy, height_m=z + sz / 2, base_m=max(0.0, z - sz / 2)))
+    return out
+
+
+def build_trajectory(config, duration_s: float):
+    """The scenario's mission (take-off, patterns, landing)."""
+    from skytwin.vehicle.scenario import trajectory_from_config
+
+    return trajectory_from_config(config, duration_s)
+
+
+@dataclass
+class Rig:
+    """One flight's simulated world (module docstring). Build it with `Rig.build`."""
+
+    scenario: Scenario
+    truth: object  #: `skytwin.vehicle.truth.VehicleTruth`: evaluation files only
+    sim: object  #: `skytwin.vehicle.sim.QuadrotorSim` of the real vehicle
+    trajectory: object
+    sensors: object  #: `skytwin.vehicle.sensors.SensorSuite`
+    T_body_camera: np.ndarray
+    playground: object | None = None
+    camera: object | None = None  #: `skytwin.render.camera.RgbdCamera`, or None without rendering
+    stages: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
+    _pending: list = field(default_factory=list)
+    _sinks: Sequence[Sink] = ()
+
+    @classmethod
+    def build(cls, scenario: Scenario, *, scene: bool = True, playground=None, camera: bool = False,
+              effect_params=None) -> Rig:
+        """The rig of `scenario`: with `scene`, the playground (`playground` or the scenario's) is in the
+        physics world and hides GPS satellites; `camera` renders it (`effect_params` replaces the camera's
+        default constants)."""
+        from skytwin.scene.playground import build_playground, mujoco_geoms_xml
+        from skytwin.vehicle.scenario import real_vehicle
+        from skytwin.vehicle.sensors import SensorSuite
+
+        if scene and playground is None:
+            playground = build_playground(scenario.scene.seed)
+        fragment = mujoco_geoms_xml(playground.layout) if scene else ""
+        truth, sim = real_vehicle(scenario, world_fragment=fragment)
+        trajectory = build_trajectory(scenario.trajectory, scenario.duration_s)
+        sky = gps_footprints(playground.layout) if scene and scenario.scene.gps_blocking else None
+        rig = cls(scenario, truth, sim, trajectory, SensorSuite.from_scenario(scenario, sky=sky),
+                  camera_mount(scenario), playground if scene else None)
+        if camera:
+            rig.camera = rig._make_camera(effect_params)
+        return rig
+
+    def _make_camera(self, effect_params):
+        from skytwin.render.camera import RgbdCamera
+
+        s = self.scenario
+        effects = "default" if s.camera.effects is None else s.camera.effects
+        rgbd = RgbdCamera(camera_intrinsics(s), effects=effects, seed=int(s.rng("cam0").integers(2**31)),
+                          playground=self.playground, effect_params=effect_params)
+        rgbd.render_raw = _timed(rgbd.render_raw, self.stages, "render")  # splits GL from the effects
+        return rgbd
+
+    # -- what the rig's parts are --------------------------------------------------------------------------
+    @property
+    def intrinsics(self):
+        """The rendered intrinsics (the camera's; the scenario's without one)."""
+        return self.camera.intrinsics if self.camera is not None else camera_intrinsics(self.scenario)
+
+    def driver(self, source=None):
+        """A `FlightDriver` flying the mission; its controller is tuned on the nominal model, as a real one
+        is, and closed on `source` (default: the truth, for plain dataset generation)."""
+        from skytwin.vehicle.controller import CascadeController
+        from skytwin.vehicle.driver import FlightDriver
+
+        return FlightDriver(self.sim, CascadeController(self.truth.nominal), self.trajectory, source)
+
+    def dataset_meta(self):
+        """What the dataset's sensor.yaml and truth files say (no camera folder without a camera)."""
+        from skytwin.io.writer import DatasetMeta
+        from skytwin.vehicle.truth import truth_params_dict
+
+        intrinsics = self.camera.intrinsics if self.camera is not None else None
+        return DatasetMeta.from_scenario(self.scenario, self.sensors.imu.kalibr_noise(), intrinsics,
+                                         self.T_body_camera, truth_params=truth_params_dict(self.truth))
+
+    def online_imu(self):
+        """A second model of the `imu0` stream, measured one sample at a time (the same numbers as the
+        recorded one): what a closed loop's estimator and rate loop see."""
+        from skytwin.vehicle.sensors import SensorSuite
+
+        return SensorSuite.from_scenario(self.scenario).imu
+
+    @property
+    def truth_params_differ(self) -> bool:
+        return any(abs(e) > 0 for e in self.truth.relative_errors.values())
+
+    @property
+    def wind_mean_m_s(self) -> float:
+        return float(np.linalg.norm(self.truth.wind_mean_world))
+
+    # -- the flight ----------------------------------------------------------------------------------------
+    def wire(self, driver, sinks: Sequence[Sink], loop_hooks: Sequence[tuple[float, Callable]] = (),
+             on_camera_tick: Callable[[float], None] | None = None) -> None:
+        """Put the rig's streams on `driver` (module docstring for the order); `on_camera_tick(t)` runs at
+        the camera rate after the frame (a progress bar, a wall-clock pacer)."""
+        self._sinks = tuple(sinks)
+        driver.add_hook(self.scenario.imu.rate_hz, self._imu_hook)
+        for rate_hz, hook in loop_hooks:
+            driver.add_hook(rate_hz, hook)
+        for stream in SENSOR_STREAMS:
+            driver.add_hook(stream.rate_hz(self.scenario), self._sensor_hook(stream))
+        driver.add_hook(self.scenario.camera.rate_hz, self._camera_hook(on_camera_tick))
+
+    def _imu_hook(self, t: float, d) -> None:
+        t0 = time.perf_counter()
+        state = d.sim.state()
+        for sink in self._sinks:
+            sink.imu_state(state)
+        self.stages["sensors"] += time.perf_counter() - t0
+
+    def _sensor_hook(self, stream: SensorStream) -> Callable:
+        measure = stream.model(self.sensors)
+
+        def hook(t: float, d) -> None:
+            t0 = time.perf_counter()
+            sample = measure(d.sim.state())
+            if sample is not None:
+                for sink in self._sinks:
+                    getattr(sink, stream.sink_method)(sample)
+            self.stages["sensors"] += time.perf_counter() - t0
+
+        return hook
+
+    def _camera_hook(self, on_tick: Callable[[float], None] | None) -> Callable:
+        def hook(t: float, d) -> None:
+            if self.camera is not None:
+                state = d.sim.state()
+                future = self.camera.render_async(camera_pose(state, self.T_body_camera), t,
+                                                  motion=camera_motion(state, self.T_body_camera))
+                self.deliver_pending()  # the previous frame: one camera period of pipeline latency
+                self._pending.append(future)
+            if on_tick is not None:
+                on_tick(t)
+
+        return hook
+
+    def deliver_pending(self) -> None:
+        """Collect the frame whose effects are running (waiting if need be) and hand it to the sinks."""
+        if not self._pending:
+            return
+        t0 = time.perf_counter()
+        frame, _truth = self._pending.pop().result()
+        t1 = time.perf_counter()
+        self.stages["effects"] += t1 - t0
+        for sink in self._sinks:
+            sink.frame(frame)
+        self.stages["write_wait"] += time.perf_counter() - t1
+
+    def finish(self, driver):
+        """After the flight: the last frame and buffered samples to the sinks, then each sink's finish;
+        returns the first folder a sink wrote (None if none did)."""
+        self.deliver_pending()
+        t0 = time.perf_counter()
+        for sink in self._sinks:
+            sink.flush()
+        self.stages["sensors"] += time.perf_counter() - t0
+        written = [sink.finish(driver) for sink in self._sinks]
+        return next((w for w in written if w is not None), None)
+
+    def abort(self) -> None:
+        for sink in self._sinks:
+            sink.abort()
+
+    def close(self) -> None:
+        """Release the renderer (its GL context and worker)."""
+        if self.camera is not None:
+            self.camera.close()
+
+
+def _timed(fn: Callable, stages: dict[str, float], name: str) -> Callable:
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            stages[name] += time.perf_counter() - t0
+
+    return wrapper

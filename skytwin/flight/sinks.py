@@ -1,0 +1,131 @@
+"""Where a rig's measurements go: the dataset on disk, the online estimators, or nowhere.
+
+A sink takes the rig's streams as they happen (all times simulation seconds):
+- `imu_state(state)`: the body's true state at each IMU instant; a sink that records the IMU measures
+  buffered states in batches with its own model (the same numbers as one at a time);
+- `mag`, `baro`, `gps`: one sample each, from the stream table in `skytwin.flight.rig`;
+- `frame`: one rendered RGB-D frame, one camera period after its exposure (the camera pipeline's latency);
+- `finish(driver)` after the flight (the recorded setpoints and rotor commands are in the driver) and
+  `abort()` when it failed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from skytwin.core.measurements import ActuatorCommand, BodyState, RgbdFrame, Setpoint
+
+#: IMU samples measured and written per batch (the IMU model gives the same numbers batched or not)
+IMU_BATCH = 256
+
+
+class Sink:
+    """Takes every stream and keeps nothing: the null sink, and the base of the others."""
+
+    def imu_state(self, state: BodyState) -> None:
+        """The true state at an IMU instant."""
+
+    def mag(self, sample) -> None:
+        """A magnetometer sample (µT, body)."""
+
+    def baro(self, sample) -> None:
+        """A barometer sample (Pa)."""
+
+    def gps(self, fix) -> None:
+        """A GPS fix (its time is the fix's time of validity)."""
+
+    def frame(self, frame: RgbdFrame) -> None:
+        """A rendered RGB-D frame."""
+
+    def flush(self) -> None:
+        """Write what is buffered (the flight goes on)."""
+
+    def finish(self, driver) -> Path | None:
+        """The flight is over; returns the folder written, if any."""
+        return None
+
+    def abort(self) -> None:
+        """The flight failed: drop what is not committed."""
+
+
+NullSink = Sink
+
+
+class DatasetSink(Sink):
+    """Records the flight as a dataset (EuRoC + TUM) through a `DatasetWriter`; the IMU is measured here, in
+    batches, by `imu_model` (the dataset's `imu0` stream), with the matching ground-truth rows."""
+
+    def __init__(self, writer, imu_model) -> None:
+        self.writer, self.imu_model = writer, imu_model
+        self._states: list[BodyState] = []
+
+    def imu_state(self, state: BodyState) -> None:
+        self._states.append(state)
+        if len(self._states) >= IMU_BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._states:
+            return
+        states, self._states = self._states, []
+        batch = self.imu_model.measure_states(states)
+        self.writer.imu_rows(batch.t, batch.gyro_rad_s, batch.accel_m_s2)
+        self.writer.groundtruth_rows(batch.t, np.array([s.position_world for s in states]),
+                                     np.array([s.quat_wxyz for s in states]),
+                                     np.array([s.velocity_world for s in states]),
+                                     batch.bias_gyro_rad_s, batch.bias_accel_m_s2)
+
+    def mag(self, sample) -> None:
+        self.writer.mag(sample)
+
+    def baro(self, sample) -> None:
+        self.writer.baro(sample)
+
+    def gps(self, fix) -> None:
+        self.writer.gps(fix)
+
+    def frame(self, frame: RgbdFrame) -> None:
+        self.writer.frame(frame)
+
+    def finish(self, driver) -> Path:
+        self.flush()
+        write_flight_logs(self.writer, driver)
+        return self.writer.close()
+
+    def abort(self) -> None:
+        self.writer.abort()
+
+
+def write_flight_logs(writer, driver) -> None:
+    """The setpoints a `FlightDriver` was asked to fly and the rotor commands it gave (setpoint0, actuator0)."""
+    log_sp = driver.setpoint_log()
+    for i in range(len(log_sp)):
+        writer.setpoint(Setpoint(float(log_sp.t[i]), log_sp.position[i], log_sp.velocity[i], float(log_sp.yaw[i]),
+                                 log_sp.acceleration[i]))
+    t_u, u = driver.actuator_log()
+    for ti, ui in zip(t_u, u, strict=True):
+        writer.actuator(ActuatorCommand(float(ti), np.clip(ui, 0.0, 1.0)))
+
+
+class StreamSink(Sink):
+    """Hands the streams to in-memory consumers (the online estimators): `mag`, `gps` and `frame` callables,
+    any of them None. `frame` gets `(frame, last)`, `last` True for the flight's final frame."""
+
+    def __init__(self, *, mag: Callable | None = None, gps: Callable | None = None,
+                 frame: Callable[[RgbdFrame, bool], None] | None = None, last_frame_t: float = float("inf")) -> None:
+        self._mag, self._gps, self._frame, self.last_frame_t = mag, gps, frame, last_frame_t
+
+    def mag(self, sample) -> None:
+        if self._mag is not None:
+            self._mag(sample)
+
+    def gps(self, fix) -> None:
+        if self._gps is not None:
+            self._gps(fix)
+
+    def frame(self, frame: RgbdFrame) -> None:
+        if self._frame is not None:
+            self._frame(frame, frame.t >= self.last_frame_t - 1e-9)

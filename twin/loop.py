@@ -1,0 +1,93 @@
+"""One twin-EKF step per multi-sensor estimate, the same for every flight (closed loop, stand-in, replay).
+
+Per estimate z at time t, in the link's order:
+1. the estimate sent to the twin carries a NaN covariance (the vehicle's fault flag, as MAVLink marks an
+   unusable covariance) while the EKF holds a position fault, so a faulted fix never re-synchronises it;
+2. every predictor predicts t from earlier inputs, then takes the sent estimate (`Predictor.exchange`);
+3. the EKF's process input is the twin's prediction, differenced from the state the twin was re-synced to
+   (`twin_step`), and the EKF fuses it with the measured estimate.
+Without an estimate (its estimator failed in flight) the EKF carries on with the twin's own prediction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skytwin.core.measurements import PoseEstimate
+from skytwin.twin_link.predictor import Predictor
+
+
+def twin_step(prediction: PoseEstimate | None, base_before, previous: PoseEstimate | None):
+    """The twin EKF's process input for one interval, or None without a prediction.
+
+    `base_before` is the twin's re-sync state (`TwinBase`) before this estimate went in; it is the interval's
+    start only if the twin was re-synced at the previous prediction's time, else the previous prediction is.
+    """
+    from skytwin.fusion.twin_ekf import TwinStep
+
+    if prediction is None:
+        return None
+    base = None
+    if base_before is not None and previous is not None and abs(base_before.t - previous.t) < 1e-9:
+        base = PoseEstimate(base_before.t, base_before.position_world, base_before.quat_wxyz,
+                            velocity_world=base_before.velocity_world)
+    return TwinStep(prediction, base)
+
+
+def flagged(estimate: PoseEstimate, t: float | None = None) -> PoseEstimate:
+    """`estimate` with the fault flag: an unknown (NaN) covariance and status `twin_fault` (stamped `t`)."""
+    return PoseEstimate(estimate.t if t is None else t, estimate.position_world, estimate.quat_wxyz,
+                        np.full((6, 6), np.nan), estimate.velocity_world, status="twin_fault")
+
+
+@dataclass
+class TwinLoopStep:
+    """One step's result: the EKF output (None without an EKF) and every predictor's prediction."""
+
+    output: PoseEstimate | None
+    predictions: dict[str, PoseEstimate | None] = field(default_factory=dict)
+
+
+class TwinLoop:
+    """The twin EKF on `predictors["twin"]`, with any other predictors (baselines) fed the same estimates.
+
+    `ekf` may be None: the predictors are then only exchanged with (predictor studies without a filter).
+    """
+
+    def __init__(self, predictors: Mapping[str, Predictor], ekf=None, twin: str = "twin") -> None:
+        self.predictors, self.ekf, self.twin_name = dict(predictors), ekf, twin
+        self.fault = False
+        self.previous: PoseEstimate | None = None
+
+    @property
+    def twin(self) -> Predictor | None:
+        return self.predictors.get(self.twin_name)
+
+    def step(self, z: PoseEstimate, measured: PoseEstimate | None = None, velocity_body=None,
+             t: float | None = None) -> TwinLoopStep:
+        """Fuse the estimate `z` (`measured` is what the EKF fuses, default `z`; `velocity_body` the VIO's
+        body-frame velocity [m/s, FLU] for the EKF's velocity update; `t` the step's time when `z` is an
+        older estimate carried forward, which stamps the flagged one)."""
+        sent = flagged(z, t) if self.fault else z
+        twin = self.twin
+        base_before = twin.base if twin is not None else None
+        predictions = {name: p.exchange(sent) for name, p in self.predictors.items()}
+        if self.ekf is None:
+            return TwinLoopStep(None, predictions)
+        prediction = predictions.get(self.twin_name)
+        out = self.ekf.step(measured if measured is not None else z,
+                            twin_step(prediction, base_before, self.previous), velocity_body=velocity_body)
+        self.fault, self.previous = out.status == "position_fault", prediction
+        return TwinLoopStep(out, predictions)
+
+    def coast(self, t: float) -> TwinLoopStep:
+        """No estimate at `t`: the EKF carries on with the twin's prediction alone (if the twin can make one
+        without an estimate; a twin over the link answers only estimates)."""
+        twin = self.twin
+        prediction = twin.predict(t) if twin is not None and twin.predicts_unprompted else None
+        out = self.ekf.step(None, twin_step(prediction, None, self.previous), t=t)
+        self.previous = prediction
+        return TwinLoopStep(out, {self.twin_name: prediction})
