@@ -30,6 +30,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from skytwin.core.measurements import ImuSample
+from skytwin.flight.sinks import Sink
 from skytwin.io.euroc import EurocReader
 from skytwin.io.truth import TruthReader
 from skytwin.vio import Vio, VioConfig
@@ -124,72 +125,53 @@ def run_cv_odometry(dataset: Path, relaxed: bool = False) -> dict:
             "t_proc": t_odo}
 
 
-class _VioSink:
-    """Stands in for the dataset writer inside `skytwin.flight.generate.generate`: instead of writing, it feeds
-    the IMU and frames straight into a Vio, in time order (the generator flushes IMU rows in batches, so
-    frames wait here until the IMU has caught up: a bounded buffer of ~2.6 s). Samples RSS as it goes."""
+class VioSink(Sink):
+    """A rig sink that feeds the IMU and frames straight into a Vio, in time order (frames arrive one camera
+    period late, so IMU samples wait in a queue until their frame has been taken). Samples RSS as it goes."""
 
-    vio: Vio
-    instances: list = []
-
-    def __init__(self, out_dir, meta, force=False, encode_workers=2) -> None:
-        from types import SimpleNamespace
-
-        known = set(ImuNoiseOptions.model_fields)
-        imu = {k: float(v) for k, v in dict(meta.imu_noise).items() if k in known}
-        self.vio = Vio(VioConfig(T_body_camera=np.asarray(meta.T_body_camera).tolist(), imu=imu))
-        self.frames: list = []
+    def __init__(self, vio: Vio, imu_model) -> None:
+        self.vio, self.imu_model = vio, imu_model
+        self.imu: list = []
         self.keyframes = 0
         self.rss: list[tuple[float, float]] = []
         self.t_vio = 0.0
-        self.stats = SimpleNamespace(encode_s=0.0, disk_s=0.0, finalize_s=0.0, counts={})
-        self.out = Path(out_dir)
-        _VioSink.instances.append(self)
 
-    def imu_rows(self, t, gyro, accel) -> None:
+    def imu_state(self, state) -> None:
+        self.imu.append(self.imu_model.measure(state))
+
+    def frame(self, frame) -> None:
         t0 = time.perf_counter()
-        for ti, g, a in zip(t, gyro, accel, strict=True):
-            while self.frames and self.frames[0].t < ti:
-                self._frame(self.frames.pop(0))
-            self.vio.add_imu(ImuSample(float(ti), g, a))
-        while self.frames and self.frames[0].t <= t[-1]:
-            self._frame(self.frames.pop(0))
-        self.t_vio += time.perf_counter() - t0
-
-    def _frame(self, frame) -> None:
+        while self.imu and self.imu[0].t <= frame.t:
+            self.vio.add_imu(self.imu.pop(0))
         if self.vio.add_frame(frame) is not None:
             self.keyframes += 1
             if self.keyframes % 50 == 0:
                 self.rss.append((frame.t, rss_mb()))
-
-    def frame(self, frame) -> None:
-        self.frames.append(frame)
-
-    def close(self) -> Path:
-        return self.out
-
-    def __getattr__(self, name):  # gps, mag, baro, setpoint, actuator, groundtruth_rows, abort: dropped
-        return lambda *args, **kwargs: None
+        self.t_vio += time.perf_counter() - t0
 
 
 def stream_from_simulator(duration_s: float, seed: int) -> dict:
     """Fly `default` with extra laps for `duration_s`, rendering in memory, straight into the VIO."""
-    import skytwin.flight.generate as gen
     from skytwin.core.scenario import load_scenario
+    from skytwin.flight.rig import Rig
 
     scenario = load_scenario("default")
     laps = max(1, int(np.ceil(duration_s / 60.0)))
     scenario = scenario.model_copy(update={"trajectory": scenario.trajectory.model_copy(update={"laps": laps}),
-                                           "duration_s": duration_s})
-    original = gen.DatasetWriter
-    gen.DatasetWriter = _VioSink
+                                           "duration_s": duration_s}).with_overrides(seed=seed)
+    rig = Rig.build(scenario, camera=True)
+    known = set(ImuNoiseOptions.model_fields)
+    imu = {k: float(v) for k, v in rig.sensors.imu.kalibr_noise().items() if k in known}
+    sink = VioSink(Vio(VioConfig(T_body_camera=rig.T_body_camera.tolist(), imu=imu)), rig.online_imu())
+    driver = rig.driver()
+    rig.wire(driver, [sink])
     try:
         wall0 = time.perf_counter()
-        gen.generate(scenario, Path("/nonexistent-vio-sink"), seed=seed, progress=False)
+        driver.run_until(scenario.duration_s)
+        rig.finish(driver)
         wall = time.perf_counter() - wall0
     finally:
-        gen.DatasetWriter = original
-    sink = _VioSink.instances.pop()
+        rig.close()
     return {"duration_s": duration_s, "wall_s": wall, "vio_s": sink.t_vio, "rtf_vio": duration_s / sink.t_vio,
             "keyframes": sink.keyframes, "rss_mb": sink.rss, "status": dict(sink.vio.stats.status_counts)}
 

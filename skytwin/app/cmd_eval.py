@@ -10,12 +10,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "eval", help="score trajectories against truth (ATE, RPE, NEES, fault windows) into metrics.json",
         description="Score TUM trajectories (method name = file stem; a NAME.cov.csv beside each gives NEES) "
         "against the dataset's ground truth and gps0/faults.csv. ATE is evo's APE translation RMSE, unaligned "
-        "in ENU for methods whose name contains 'gps', SE(3)-aligned otherwise.",
+        "for a method in world ENU, SE(3)-aligned for one in its own gauge (VIO alone). Our methods declare "
+        "their frame (vo_imu: gauge; gps_imu, gps_vo_imu, gps_vo_imu_naive, gps_vo_imu_twin: ENU); give any "
+        "other trajectory's with --frame NAME=enu|gauge.",
     )
     parser.add_argument("dataset", metavar="DATASET", help="dataset folder (with mav0/ and its ground truth)")
     parser.add_argument("trajectories", nargs="+", metavar="TRAJ", help="TUM trajectory files")
     parser.add_argument("--out", required=True, metavar="FILE", help="metrics.json to write")
     parser.add_argument("--plot", metavar="DIR", help="also write plots into DIR")
+    parser.add_argument("--frame", action="append", metavar="NAME=enu|gauge",
+                        help="the frame of trajectory NAME (file stem) when it is not one of skytwin's methods")
     parser.set_defaults(func=run)
     return parser
 
@@ -25,9 +29,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from skytwin.core.errors import EvalError
+    from skytwin.core.methods import parse_frames
     from skytwin.eval.evaluate import evaluate
 
-    document, results = evaluate(args.dataset, args.trajectories)
+    document, results = evaluate(args.dataset, args.trajectories, parse_frames(args.frame))
     out = Path(args.out)
     try:
         out.write_text(json.dumps(document, indent=2) + "\n")

@@ -1,8 +1,9 @@
 """`skytwin eval` task: score trajectory files against a dataset's truth; build `metrics.json`.
 
 Per trajectory (method name = file stem, e.g. `gps_vo_imu.txt` → `gps_vo_imu`):
-- `ate_m`: evo APE translation RMSE — unaligned in ENU if the method uses GPS (its name contains
-  "gps"), SE(3)-aligned otherwise (VIO/VO alone: their world frame is not ENU);
+- `ate_m`: evo APE translation RMSE — unaligned for a method whose declared frame is ENU, SE(3)-aligned for
+  one in its own gauge (VIO/VO alone: their world frame is not ENU); the frame comes from the method table
+  (`skytwin.core.methods`) or, for a trajectory that is not one of ours, from the caller (`--frame`);
 - `ate_aligned_m`: SE(3)-aligned ATE, for every method;
 - `rpe_1m`, `rpe_10m`: evo RPE translation RMSE over 1 m and 10 m of path (None if shorter);
 - `nees_mean`: mean position NEES (3 dof) from the `.cov.csv` beside the trajectory, on the same
@@ -50,16 +51,26 @@ class MethodResult:
     aligned: bool
 
 
-def uses_gps(name: str) -> bool:
-    return "gps" in name.lower()
+def declared_frame(name: str, frames: dict[str, str] | None = None, source: str | Path | None = None) -> str:
+    """The frame trajectory `name` is expressed in: the caller's, else the method table's; EvalError if
+    neither says."""
+    from skytwin.core.methods import METHODS, method
+
+    if frames and name in frames:
+        return frames[name]
+    known = method(name)
+    if known is None:
+        raise EvalError(f"{source or 'trajectory'}: {name!r} is not a known method ({', '.join(METHODS)}); declare its frame "
+                        f"with --frame {name}=enu (world ENU) or --frame {name}=gauge (its own gauge)")
+    return known.frame
 
 
 def _finite_or_none(value: float | None) -> float | None:
     return None if value is None or not np.isfinite(value) else round(float(value), 6)
 
 
-def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]], name: str | None = None
-                     ) -> MethodResult:
+def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]], name: str | None = None,
+                     frame: str | None = None) -> MethodResult:
     """Score one TUM trajectory (and its `.cov.csv` if present) against ground truth arrays."""
     path = Path(path)
     name = name or path.stem
@@ -78,7 +89,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
     p_aligned = p_est @ R.T + tr
     err_unaligned = translation_errors(p_est, p_ref)
     err_aligned = translation_errors(p_aligned, p_ref)
-    aligned = not uses_gps(name)
+    aligned = (frame or declared_frame(name)) == "gauge"
     err = err_aligned if aligned else err_unaligned
     from scipy.spatial.transform import Rotation
 
@@ -133,8 +144,12 @@ def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
     return info
 
 
-def evaluate(dataset: str | Path, trajectories: list[str | Path]) -> tuple[dict[str, Any], list[MethodResult]]:
-    """Score each trajectory against the dataset's truth; returns (metrics.json dict, per-method series)."""
+def evaluate(dataset: str | Path, trajectories: list[str | Path], frames: dict[str, str] | None = None
+             ) -> tuple[dict[str, Any], list[MethodResult]]:
+    """Score each trajectory against the dataset's truth; returns (metrics.json dict, per-method series).
+    `frames` declares the frame (enu or gauge) of trajectories that are not in the method table."""
+    for path in trajectories:
+        declared_frame(Path(path).stem, frames, path)  # an undeclared frame fails before any work
     start = time.perf_counter()
     reader = TruthReader(dataset)
     try:
@@ -145,7 +160,7 @@ def evaluate(dataset: str | Path, trajectories: list[str | Path]) -> tuple[dict[
     windows = [(f.t_start_s, f.t_end_s) for f in faults]
     results: list[MethodResult] = []
     for path in trajectories:
-        result = score_trajectory(path, truth, windows)
+        result = score_trajectory(path, truth, windows, frame=declared_frame(Path(path).stem, frames))
         if any(r.name == result.name for r in results):
             raise EvalError(f"two trajectories are named {result.name!r}; method names come from file stems")
         results.append(result)

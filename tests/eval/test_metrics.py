@@ -57,7 +57,7 @@ def _evo_rmse(pair, relation=evo_metrics.PoseRelation.translation_part):
 
 def test_unaligned_ate_matches_evo(dataset, tmp_path):
     path = make_estimate(dataset, tmp_path / "gps_thing.txt", offset=(1.0, -2.0, 0.5), time_jitter=0.004)
-    document, _ = evaluate(dataset, [path])
+    document, _ = evaluate(dataset, [path], {"gps_thing": "enu"})
     ours = document["methods"]["gps_thing"]["ate_m"]
     ref, est = _evo_pair(dataset, path)
     assert ours == pytest.approx(_evo_rmse((ref, est)), abs=1e-3)
@@ -65,7 +65,7 @@ def test_unaligned_ate_matches_evo(dataset, tmp_path):
 
 def test_aligned_ate_matches_evo_umeyama(dataset, tmp_path):
     path = make_estimate(dataset, tmp_path / "vo_thing.txt", yaw_deg=40.0, offset=(5.0, 3.0, -1.0), noise=0.1)
-    document, _ = evaluate(dataset, [path])
+    document, _ = evaluate(dataset, [path], {"vo_thing": "gauge"})
     m = document["methods"]["vo_thing"]
     ref, est = _evo_pair(dataset, path)
     est.align(ref, correct_scale=False)
@@ -77,7 +77,7 @@ def test_aligned_ate_matches_evo_umeyama(dataset, tmp_path):
 @pytest.mark.parametrize("delta", [1.0, 10.0])
 def test_rpe_matches_evo(dataset, tmp_path, delta):
     path = make_estimate(dataset, tmp_path / "gps_rpe.txt", noise=0.05, seed=3)
-    document, _ = evaluate(dataset, [path])
+    document, _ = evaluate(dataset, [path], {"gps_rpe": "enu"})
     ref, est = _evo_pair(dataset, path)
     rpe = evo_metrics.RPE(evo_metrics.PoseRelation.translation_part, delta=delta, delta_unit=evo_metrics.Unit.meters,
                           all_pairs=False)
@@ -102,7 +102,7 @@ def test_association_and_umeyama_know_the_answer():
 
 def test_nees_is_about_three_for_a_consistent_covariance(dataset, tmp_path):
     path = make_estimate(dataset, tmp_path / "gps_nees.txt", cov_sigma=[0.5, 0.8, 1.2], seed=5, rate_hz=20.0)
-    m = evaluate(dataset, [path])[0]["methods"]["gps_nees"]
+    m = evaluate(dataset, [path], {"gps_nees": "enu"})[0]["methods"]["gps_nees"]
     assert m["nees_mean"] == pytest.approx(3.0, rel=0.1)
 
 
@@ -116,7 +116,7 @@ def test_fault_window_statistics(dataset, tmp_path):
         return np.array([5.0, 0.0, 0.0]) if inside else np.zeros(3)
 
     path = make_estimate(dataset, tmp_path / "gps_fault.txt", noise=0.0, fault_offset=fault_offset)
-    m = evaluate(dataset, [path])[0]["methods"]["gps_fault"]
+    m = evaluate(dataset, [path], {"gps_fault": "enu"})[0]["methods"]["gps_fault"]
     assert m["fault_windows"]["max_m"] == pytest.approx(5.0, abs=1e-6)
     assert m["fault_windows"]["rmse_m"] == pytest.approx(5.0, abs=1e-6)
     assert m["outside_faults_rmse_m"] == pytest.approx(0.0, abs=1e-6)
@@ -147,3 +147,12 @@ def test_cli_writes_the_contract_schema_deterministically_with_plots(dataset, tm
 def test_cli_error_on_a_missing_trajectory(dataset, tmp_path, cli):
     result = cli("eval", str(dataset), str(tmp_path / "nope.txt"), "--out", str(tmp_path / "m.json"))
     assert result.returncode == 2 and "nope.txt" in result.stderr
+
+
+def test_a_trajectory_without_a_declared_frame_is_refused(dataset, tmp_path, cli):
+    path = make_estimate(dataset, tmp_path / "fused.txt", noise=0.1)
+    result = cli("eval", str(dataset), str(path), "--out", str(tmp_path / "m.json"))
+    assert result.returncode == 2 and "--frame fused=enu" in result.stderr and "Traceback" not in result.stderr
+    result = cli("eval", str(dataset), str(path), "--out", str(tmp_path / "m.json"), "--frame", "fused=enu")
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "m.json").read_text())["methods"]["fused"]["ate_m"] is not None

@@ -15,6 +15,7 @@ from twin_link_helpers import free_port, make_estimates, make_imu, make_setpoint
 from skytwin.core.measurements import PoseEstimate, Setpoint
 from skytwin.core.scenario import load_scenario
 from skytwin.twin.predictor import MujocoTwinPredictor, SetpointPredictor, TwinPredictorOptions
+from skytwin.twin_link import codec
 from skytwin.twin_link.options import TwinServerOptions, VehicleLinkOptions
 from skytwin.twin_link.twin import TwinServer
 from skytwin.twin_link.vehicle import VehicleLink, merge_streams
@@ -50,7 +51,7 @@ def test_twin_is_nominal_and_in_still_air() -> None:
 
 
 def test_twin_module_never_touches_truth() -> None:
-    tree = ast.parse((Path(__file__).parents[2] / "twin_link" / "twin_predictor.py").read_text())
+    tree = ast.parse((Path(__file__).parents[2] / "twin" / "predictor.py").read_text())
     modules = [n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module] + \
         [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
     bad = ("vehicle.truth", "vehicle.scenario", "vehicle.sensors", "vehicle.wind", "io.truth", "scene", "render")
@@ -139,23 +140,10 @@ class _ThreadTwin:
         self.server.endpoint.close()
 
 
-class _ResetLink(VehicleLink):
-    """The vehicle side keeping each prediction's ODOMETRY reset_counter (the twin's re-sync count)."""
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.reset_counters: list[int] = []
-
-    def handle(self, msg) -> None:
-        if msg.get_type() == "ODOMETRY" and msg.quality >= 0:
-            self.reset_counters.append(msg.reset_counter)
-        super().handle(msg)
-
-
 def _link_run(key):
     port = free_port()
     with _ThreadTwin(port, key) as twin:
-        link = _ResetLink(VehicleLinkOptions(url=f"udpout:127.0.0.1:{port}", lockstep=True), key)
+        link = VehicleLink(VehicleLinkOptions(url=f"udpout:127.0.0.1:{port}", lockstep=True), key)
         with link:
             link.run_lockstep(merge_streams(make_estimates(40), make_setpoints(20), make_imu(200)))
     return link, twin
@@ -170,7 +158,8 @@ def test_mujoco_twin_through_the_signed_link_in_lockstep(key) -> None:
     assert np.array_equal(pa, pb)  # deterministic through the link
     # the answer to estimate k is sent after the twin took estimate k in: its counter includes k's re-sync
     # (every estimate was trusted here; the first one initialises the twin and gets no prediction)
-    assert a.reset_counters == list(range(2, 41))
+    answered = [a.reset_counters[codec.t_to_usec(p.t)] for p in a.predictions]
+    assert answered == list(range(2, 41))
     assert twin.predictor.stats["estimates"] == 40 and twin.server.stats["setpoints"] == 20
     est = make_estimates(40)
     err = np.linalg.norm(pa[:, 1:4] - [e.position_world for e in est[1:]], axis=1)
