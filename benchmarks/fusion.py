@@ -32,10 +32,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from skytwin.core.methods import FUSE_MODES
 from skytwin.eval.evaluate import score_trajectory
 from skytwin.io.truth import TruthReader
 
-MODES = ("vo_imu", "gps_imu", "gps_vo_imu", "gps_vo_imu_naive")
+MODES = FUSE_MODES
 BASE = {"description": "benchmark variant of default", "duration_s": 125.0,
         "trajectory": {"kind": "laps_figure8", "altitude_m": [3.0, 8.0], "speed_m_s": 3.5, "laps": 1}}
 SCENARIOS = {

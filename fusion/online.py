@@ -33,6 +33,7 @@ import numpy as np
 
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import GpsFix, ImuSample, MagSample, PoseEstimate
+from skytwin.core.methods import METHODS
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.gps import GpsTrack
 from skytwin.fusion.options import PoseGraphOptions
@@ -43,7 +44,7 @@ from skytwin.vio.options import VioConfig
 from skytwin.vio.propagation import Propagator
 
 log = logging.getLogger(__name__)
-GRAPH_METHODS = ("gps_vo_imu", "gps_vo_imu_naive")
+GRAPH_METHODS = tuple(m.name for m in METHODS.values() if "fixes.csv" in m.outputs)  #: the pose graphs
 MAG_SAMPLES_FOR_HEADING = 25  # magnetometer samples averaged for the heading at the first keyframe
 
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import PoseEstimate
+from skytwin.core.methods import FUSE_MODES
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.gps import GpsReport, GpsTrack, load_gps
@@ -28,7 +29,7 @@ from skytwin.io.csvio import seconds_to_ns
 from skytwin.io.euroc import EurocReader
 
 log = logging.getLogger(__name__)
-MODES = ("gps_imu", "vo_imu", "gps_vo_imu", "gps_vo_imu_naive")
+MODES = FUSE_MODES
 
 
 @dataclass

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-MODES = ("gps_imu", "vo_imu", "gps_vo_imu", "gps_vo_imu_naive")
+from skytwin.core.methods import FUSE_MODES as MODES
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -26,6 +26,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--measurement", choices=("gps_vo_imu_naive", "gps_vo_imu"), default="gps_vo_imu_naive",
                         help="the twin EKF's measurement: the paper's multimodal estimate (default) or our robust "
                         "pose graph")
+    parser.add_argument("--dataset", choices=("png", "none"), default="png",
+                        help="png (default): record the dataset with its images; none: no images (trajectories, "
+                        "metrics, figures and the small sensor CSVs only, about 1 %% of the disk; the same numbers)")
     parser.add_argument("--realtime", action="store_true", help="pace the flight (every online estimator and the "
                         "link) at sensor rate")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -40,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = run(RunOptions(scenario=args.scenario, out=Path(args.out), duration_s=args.duration, seed=args.seed,
                             realtime=args.realtime, progress=not args.no_progress,
-                            measurement=args.measurement))
+                            measurement=args.measurement, dataset=args.dataset))
     print()
     print(summary_table(result.metrics))
     timing = result.metrics.get("timing", {})

@@ -60,8 +60,9 @@ def declared_frame(name: str, frames: dict[str, str] | None = None, source: str 
         return frames[name]
     known = method(name)
     if known is None:
-        raise EvalError(f"{source or 'trajectory'}: {name!r} is not a known method ({', '.join(METHODS)}); declare its frame "
-                        f"with --frame {name}=enu (world ENU) or --frame {name}=gauge (its own gauge)")
+        raise EvalError(f"{source or 'trajectory'}: {name!r} is not a known method ({', '.join(METHODS)}); "
+                        f"declare its frame with --frame {name}=enu (world ENU) or --frame {name}=gauge (its own "
+                        "gauge)")
     return known.frame
 
 

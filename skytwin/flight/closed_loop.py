@@ -173,9 +173,10 @@ class ClosedLoop:
         self.rows: dict[str, list] = {k: [] for k in ROWS}
         self.armed_at_s = float("nan")
         self.twin_estimates: list[PoseEstimate] = []
+        self.samples = None
 
     def wire(self, bar) -> None:
-        from skytwin.flight.sinks import DatasetSink, StreamSink
+        from skytwin.flight.sinks import DatasetSink, SampleFrames, StreamSink
 
         s, o, est = self.scenario, self.options, self.estimator
         last_frame_t = round(s.duration_s * s.camera.rate_hz) / s.camera.rate_hz
@@ -187,7 +188,12 @@ class ClosedLoop:
             bar.update(min(step, bar.total - bar.n))
             self.pacer.wait(t)
 
-        self.rig.wire(self.driver, [DatasetSink(self.writer, self.rig.sensors.imu), stream],
+        sinks = [DatasetSink(self.writer, self.rig.sensors.imu), stream]
+        if not o.images:  # the report's sample frames, kept in memory instead of read back from the PNGs
+            every = round(1.0 / (s.camera.rate_hz * self.rig.sim.dt))
+            self.samples = SampleFrames(round(s.duration_s / self.rig.sim.dt) // every + 1)
+            sinks.append(self.samples)
+        self.rig.wire(self.driver, sinks,
                       loop_hooks=[(s.imu.rate_hz, self.on_imu), (o.setpoint_rate_hz, self.on_setpoint),
                                   (o.estimate_rate_hz, self.on_estimate)], on_camera_tick=tick)
 
@@ -263,7 +269,7 @@ class ClosedLoop:
         return FlightRecord(path, arr["t"], arr["truth"], arr["z"], arr["ekf"], self.rows["status"], arr["twin"],
                             arr["setpoint"], self.twin_estimates, online, self.rig.wind_mean_m_s,
                             self.rig.truth_params_differ, wall_s, self.armed_at_s, link,
-                            list(self.loop.ekf.records))
+                            list(self.loop.ekf.records), self.samples.frames if self.samples else [])
 
 
 def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,

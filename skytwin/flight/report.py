@@ -20,11 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
+from skytwin.core.methods import METHODS, method
 from skytwin.eval.evaluate import MethodResult
 
 log = logging.getLogger(__name__)
-COLORS = {"vo_imu": "tab:orange", "gps_imu": "tab:green", "gps_vo_imu": "tab:blue",
-          "gps_vo_imu_naive": "tab:purple", "gps_vo_imu_twin": "tab:red"}
+COLORS = {m.name: m.color for m in METHODS.values()}
+
+
+def _multimodal(name: str) -> bool:
+    """Whether the method fuses vision and GPS (the paper's multimodal combinations)."""
+    m = method(name)
+    return m is not None and "cam0" in m.inputs and "gps0" in m.inputs
 
 
 def _plt():
@@ -124,7 +130,7 @@ def fig16(path: Path, results: list[MethodResult], windows) -> Path:
     fig, ax = plt.subplots(figsize=(10, 4))
     _shade(ax, windows)
     for r in results:
-        if r.name.startswith("gps_vo_imu"):
+        if _multimodal(r.name):
             ax.plot(r.t, r.error[:, 0], lw=1.0, color=COLORS.get(r.name), label=r.name)
     return _finish(fig, ax, path, "east (x) error [m]",
                    "GPS faults on the east axis: with and without fault handling and the twin (cf. Fig. 16)")
@@ -153,33 +159,41 @@ def _finish(fig, ax, path: Path, ylabel: str, title: str) -> Path:
     return _save(fig, path)
 
 
-def frames_sheet(path: Path, dataset: Path, n: int = 3) -> Path | None:
-    """`n` evenly spaced RGB | depth pairs from the dataset (`skytwin.eval.contact_sheet`)."""
+def frames_sheet(path: Path, dataset: Path, n: int = 3, frames: list | None = None) -> Path | None:
+    """`n` evenly spaced RGB | depth pairs (`skytwin.eval.contact_sheet`): `frames` kept in memory during the
+    flight, else read from the dataset's cam0/depth0."""
+    import cv2
+
+    from skytwin.eval.contact_sheet import contact_sheet
+
+    frames = frames if frames else _dataset_frames(dataset, n)
+    if not frames:
+        return None
+    captions = [f"t = {f.t:.1f} s" for f in frames]
+    sheet = contact_sheet(frames, captions, scale=0.5)
+    cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    return path
+
+
+def _dataset_frames(dataset: Path, n: int) -> list:
     import cv2
 
     from skytwin.core.measurements import RgbdFrame
-    from skytwin.eval.contact_sheet import contact_sheet
+    from skytwin.flight.sinks import sample_indices
     from skytwin.io.euroc import EurocReader
 
     reader = EurocReader(dataset)
-    index = reader.frame_index("cam0")
-    if not index:
-        return None
-    frames, captions = [], []
-    for k in np.linspace(0, len(index) - 1, n + 2)[1:-1].astype(int):
+    index = reader.frame_index("cam0") if reader.has("cam0") else []
+    frames = []
+    for k in sample_indices(len(index), n):
         ns, name = index[k]
         bgr = cv2.imread(str(reader.root / "cam0" / "data" / name), cv2.IMREAD_COLOR)
         depth = cv2.imread(str(reader.root / "depth0" / "data" / name), cv2.IMREAD_UNCHANGED)
         if bgr is None or depth is None:
             continue
-        frames.append(RgbdFrame(ns / 1e9, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), depth,
+        frames.append(RgbdFrame((ns - reader.t0_ns) / 1e9, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), depth,
                                 reader.intrinsics("cam0"), reader.depth_scale))
-        captions.append(f"t = {(ns - reader.t0_ns) / 1e9:.1f} s")
-    if not frames:
-        return None
-    sheet = contact_sheet(frames, captions, scale=0.5)
-    cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
-    return path
+    return frames
 
 
 def _fmt(v) -> str:
@@ -226,7 +240,7 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
     sections.append(("Fig. 16: fault comparison", "East error of the multimodal methods through the GPS faults.",
                      fig16(figs / "fig16_faults.png", results, windows)))
     sections.append(("The closed loop", note, flight_loop(figs / "flight_loop.png", flight, windows)))
-    sheet = frames_sheet(figs / "frames.png", flight.dataset)
+    sheet = frames_sheet(figs / "frames.png", flight.dataset, frames=flight.sample_frames)
     sections.append(("Sample RGB and depth frames", "From `dataset/mav0/cam0` and `depth0`.", sheet))
 
     md = [f"# skytwin run: scenario `{scenario.name}`, seed {scenario.seed}, {scenario.duration_s:g} s", "",

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.core.errors import ConfigError, DatasetError, SkytwinError
+from skytwin.core.methods import METHODS as METHOD_TABLE
 from skytwin.core.scenario import Scenario, load_scenario
 from skytwin.flight.pacing import Pacer, progress_bar
 
@@ -39,7 +40,7 @@ log = logging.getLogger(__name__)
 #: default simulated duration [s]; None = the scenario's full length (`default`: 125 s, both GPS faults),
 #: measured at 126–130 s wall on 2 quiet cores with every estimator online, within 10 min (README, "Main job")
 DEFAULT_DURATION_S: float | None = None
-METHODS = ("vo_imu", "gps_imu", "gps_vo_imu", "gps_vo_imu_naive", "gps_vo_imu_twin")
+METHODS = tuple(METHOD_TABLE)
 INCOMPLETE = "INCOMPLETE"
 SCORE_AFTER_S = 5.0  #: predictor scores skip the take-off transient [s]
 FLIGHT_NOTE = ("The vehicle flew closed-loop on gps_vo_imu_twin's causal output (never on truth): the VIO on the "
@@ -61,6 +62,12 @@ class RunOptions:
     progress: bool = True
     measurement: str = "gps_vo_imu_naive"  #: the twin EKF's measurement (gps_vo_imu_naive, as the paper, or gps_vo_imu)
     link_guard_s: float = 30.0  #: lock-step wall-clock guard per twin answer [s]
+    #: "png": the dataset with its images; "none": no images (trajectories, metrics, figures and the small
+    #: sensor CSVs only; the report's sample frames are kept in memory). The same numbers either way.
+    dataset: str = "png"
+
+
+DATASET_CHOICES = ("png", "none")
 
 
 @dataclass
@@ -187,8 +194,6 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     from skytwin.eval.evaluate import evaluate
     from skytwin.flight.closed_loop import LoopOptions, fly
     from skytwin.flight.report import write_report
-    from skytwin.io.trajectory import write_tum, write_tum_estimates
-    from skytwin.io.truth import TruthReader
 
     timing: dict[str, float] = {}
     wall0 = time.perf_counter()
@@ -198,36 +203,58 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
         timing[f"{name}_s"] = round(time.perf_counter() - t0, 3)
 
     t0 = time.perf_counter()
-    loop = LoopOptions(measurement=options.measurement, link_guard_s=options.link_guard_s)
+    loop = LoopOptions(measurement=options.measurement, link_guard_s=options.link_guard_s,
+                       images=options.dataset == "png")
     flight = fly(scenario, work / "dataset", work, loop, progress=options.progress, pacer=pacer)
     lap("flight", t0)
-    dataset = flight.dataset
     t0 = time.perf_counter()
-    fused = collect_methods(dataset, flight, options.progress)
+    fused = collect_methods(flight.dataset, flight, options.progress)
     lap("methods", t0)
-
     t0 = time.perf_counter()
     bar = progress_bar(options.progress, "3/3 eval + report", 2, "steps")
-    traj_dir = work / "trajectories"
-    traj_dir.mkdir()
-    paths = []
-    for name in METHODS:
-        path = traj_dir / f"{name}.txt"
-        write_tum_estimates(path, fused[name].causal)
-        paths.append(path)
-    from skytwin.fusion.run import fixes_csv_text
-    from skytwin.fusion.twin_ekf import records_csv_text
-
-    for name in ("gps_vo_imu", "gps_vo_imu_naive"):  # each GPS fix's decision, as `skytwin fuse` writes them
-        (traj_dir / f"{name}.fixes.csv").write_text(fixes_csv_text(fused[name].fixes))
-    # the twin EKF's NIS, CUSUM and fault flags, one row per step
-    (traj_dir / "gps_vo_imu_twin.decisions.csv").write_text(records_csv_text(flight.ekf_records))
-    gt = TruthReader(dataset).groundtruth()
-    write_tum(traj_dir / "groundtruth.txt", gt.t, gt.position_world, gt.quat_wxyz)
-    metrics, results = evaluate(dataset, paths)
+    metrics, results = evaluate(flight.dataset, write_trajectories(work / "trajectories", fused, flight))
     lap("eval", t0)
     bar.update(1)
     t0 = time.perf_counter()
+    settings, metrics["scenario"]["flight"] = flight_summary(flight, scenario, options)
+    if options.realtime:  # how far the paced flight fell behind sensor time (0 = kept real time)
+        timing["realtime_lag_flight_s"] = round(pacer.max_lag_s, 3)
+    metrics["timing"] = {**metrics.get("timing", {}), **timing, "total_s": round(time.perf_counter() - wall0, 3)}
+    write_report(work, scenario, metrics, results, flight, settings, FLIGHT_NOTE)
+    lap("report", t0)
+    bar.update(1)
+    bar.close()
+    metrics["timing"]["report_s"] = timing["report_s"]
+    metrics["timing"]["total_s"] = round(time.perf_counter() - wall0, 3)
+    (work / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=False) + "\n")
+    return RunResult(work, metrics, work / "report.md", work / "report.html", metrics["timing"])
+
+
+def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
+    """Every method's causal trajectory + covariance and the files its table entry lists (the pose graphs'
+    per-fix decisions, the twin EKF's per-step records), and the body's ground truth; the trajectory paths."""
+    from skytwin.fusion.run import fixes_csv_text
+    from skytwin.fusion.twin_ekf import records_csv_text
+    from skytwin.io.trajectory import write_tum, write_tum_estimates
+    from skytwin.io.truth import TruthReader
+
+    folder.mkdir()
+    paths = []
+    for name, entry in METHOD_TABLE.items():
+        path = folder / f"{name}.txt"
+        write_tum_estimates(path, fused[name].causal)
+        paths.append(path)
+        if "fixes.csv" in entry.outputs:  # each GPS fix's decision, as `skytwin fuse` writes them
+            (folder / f"{name}.fixes.csv").write_text(fixes_csv_text(fused[name].fixes))
+        if "decisions.csv" in entry.outputs:  # the twin EKF's NIS, CUSUM and fault flags, one row per step
+            (folder / f"{name}.decisions.csv").write_text(records_csv_text(flight.ekf_records))
+    gt = TruthReader(flight.dataset).groundtruth()
+    write_tum(folder / "groundtruth.txt", gt.t, gt.position_world, gt.quat_wxyz)
+    return paths
+
+
+def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dict, dict]:
+    """(the report's settings, metrics.json's `scenario.flight`): how the loop was closed and how it went."""
     link = flight.link
     scored = flight.t >= SCORE_AFTER_S
     predictors = {name: _rms_finite(pred[scored] - flight.truth[scored])
@@ -245,24 +272,11 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
                 "flight_measurement_rmse_m": round(_rms_finite(flight.measurement - flight.truth), 3),
                 "twin_prediction_rmse_m": round(predictors["twin"], 3),
                 "setpoint_prediction_rmse_m": round(predictors["setpoint"], 3),
-                "vio_keyframes": len(flight.online.vio_keyframes)}
-    metrics["scenario"]["flight"] = {"control": "gps_vo_imu_twin", "ekf_measurement": options.measurement,
-                                     "armed_at_s": round(float(flight.armed_at_s), 3),
-                                     "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()},
-                                     "note": FLIGHT_NOTE}
-    if options.realtime:  # how far the paced flight fell behind sensor time (0 = kept real time)
-        timing["realtime_lag_flight_s"] = round(pacer.max_lag_s, 3)
-    timing_total = dict(timing)
-    timing_total["total_s"] = round(time.perf_counter() - wall0, 3)
-    metrics["timing"] = {**metrics.get("timing", {}), **timing_total}
-    write_report(work, scenario, metrics, results, flight, settings, FLIGHT_NOTE)
-    lap("report", t0)
-    bar.update(1)
-    bar.close()
-    metrics["timing"]["report_s"] = timing["report_s"]
-    metrics["timing"]["total_s"] = round(time.perf_counter() - wall0, 3)
-    (work / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=False) + "\n")
-    return RunResult(work, metrics, work / "report.md", work / "report.html", metrics["timing"])
+                "vio_keyframes": len(flight.online.vio_keyframes), "dataset": options.dataset}
+    summary = {"control": "gps_vo_imu_twin", "ekf_measurement": options.measurement,
+               "armed_at_s": round(float(flight.armed_at_s), 3),
+               "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE}
+    return settings, summary
 
 
 def _rms_finite(err: np.ndarray) -> float:

@@ -129,3 +129,24 @@ class StreamSink(Sink):
     def frame(self, frame: RgbdFrame) -> None:
         if self._frame is not None:
             self._frame(frame, frame.t >= self.last_frame_t - 1e-9)
+
+
+class SampleFrames(Sink):
+    """Keeps `n` evenly spaced frames of a flight that will deliver `expected` frames (the report's sample
+    frames when no images are written; the same choice as from a recorded dataset's cam0 index)."""
+
+    def __init__(self, expected: int, n: int = 3) -> None:
+        self.picks = set(sample_indices(expected, n))
+        self.frames: list[RgbdFrame] = []
+        self._seen = 0
+
+    def frame(self, frame: RgbdFrame) -> None:
+        if self._seen in self.picks:  # copies: the renderer may reuse its buffers
+            self.frames.append(RgbdFrame(frame.t, np.array(frame.rgb, copy=True), np.array(frame.depth, copy=True),
+                                         frame.intrinsics, frame.depth_scale))
+        self._seen += 1
+
+
+def sample_indices(count: int, n: int = 3) -> list[int]:
+    """`n` evenly spaced indices into `count` items, the ends left out."""
+    return [int(k) for k in np.linspace(0, count - 1, n + 2)[1:-1].astype(int)] if count else []

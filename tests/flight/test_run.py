@@ -85,6 +85,25 @@ def test_fault_flags_and_nis_are_written(run_out) -> None:
         assert (out / "trajectories" / f"{name}.fixes.csv").read_text().startswith("#timestamp [ns],decision")
 
 
+def test_dataset_none_gives_the_same_numbers_without_images(run_out, tmp_path) -> None:
+    out, _ = run_out
+    lean = tmp_path / "lean"
+    proc = subprocess.run([sys.executable, "-m", "skytwin.app.cli", "run", "--duration", str(DURATION_S),
+                           "--seed", "0", "--out", str(lean), "--no-progress", "--dataset", "none"],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    full, small = (json.loads((o / "metrics.json").read_text()) for o in (out, lean))
+    full.pop("timing"), small.pop("timing")
+    assert full == small
+    for path in sorted((out / "trajectories").iterdir()):
+        assert (lean / "trajectories" / path.name).read_bytes() == path.read_bytes(), path.name
+    assert not list((lean / "dataset").rglob("*.png"))
+    assert (lean / "dataset" / "mav0" / "imu0" / "data.csv").is_file()
+    assert (lean / "dataset" / "mav0" / "cam0" / "sensor.yaml").is_file()
+    # the report still shows the same sample frames, kept in memory during the flight
+    assert (lean / "figures" / "frames.png").read_bytes() == (out / "figures" / "frames.png").read_bytes()
+
+
 def test_bad_twin_ekf_field_in_the_scenario(tmp_path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nduration_s: 5\ntwin_ekf: {gate_p: 2.0}\n")
