@@ -8,7 +8,7 @@ Ray ×1, Ray ×2 — the Ray runs on one cluster started on loopback for the ben
 Reported per run: wall time of `generate_batch` (end to end, including starting the worker pool or
 connecting to Ray), sequences per hour, the mean wall time of one sequence inside its worker, and
 scaling efficiency = rate(2 workers) / (2 × rate(1 worker)). The machine's load average is printed
-because other work on a shared machine skews every figure. Reproduce with:
+because any other load skews every figure. Reproduce with:
 
     .venv/bin/python benchmarks/batch.py [--count 4] [--duration 3]
 """

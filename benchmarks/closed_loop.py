@@ -1,6 +1,6 @@
 """The paper's fault experiment on the real pipeline: `skytwin run` per seed, every estimator online in the loop.
 
-For each seed: one closed-loop flight (controller on gps_vo_imu_twin), then the issue-8 ratios from its
+For each seed: one closed-loop flight (controller on gps_vo_imu_twin), then the twin targets' ratios from its
 metrics.json, all on the same sensor streams:
 - twin / naive and twin / gps_vo_imu: maximum position error inside the fault windows;
 - twin outside the windows vs gps_vo_imu (RMSE, the "+5 %" target);

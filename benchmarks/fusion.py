@@ -1,4 +1,4 @@
-"""Benchmark: GPS fusion (issue 6) on rendered datasets, reporting seeds (≥ 1000) only.
+"""Benchmark: GPS fusion on rendered datasets, reporting seeds (≥ 1000) only.
 
 Run:  .venv/bin/python benchmarks/fusion.py [--seeds 1000 1001] [--work DIR] [--keep] [--reuse]
 
@@ -7,7 +7,7 @@ once (`skytwin vio`), then `skytwin fuse` in every mode on that VIO output and `
 - `default` (shipped): laps + figure-eight, east ramp 0.15 m/s over 15–45 s, east 10 m step over 75–105 s;
 - `ramp005`: the same flight with the paper's 0.05 m/s east ramp over 20–100 s (4 m at its end);
 - `outage30`: the same flight with one 30-s GPS outage over 40–70 s.
-Targets (issue §4): ATE(gps_vo_imu) ≤ 0.7·min(ATE(vo_imu), ATE(gps_imu)) on default; the step keeps the
+Targets: ATE(gps_vo_imu) ≤ 0.7·min(ATE(vo_imu), ATE(gps_imu)) on default; the step keeps the
 gps_vo_imu error ≤ 1.5 m, the 0.05 m/s ramp ≤ 2 m (naive for contrast); the outage's error growth
 ≤ 1 % of the distance flown in it; mean NEES in [0.5, 2]·3.
 

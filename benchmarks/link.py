@@ -1,4 +1,4 @@
-"""Benchmark of the MAVLink link (issue 7) on loopback UDP, against stock pymavlink in the same run.
+"""Benchmark of the MAVLink link on loopback UDP, against stock pymavlink in the same run.
 
     .venv/bin/python benchmarks/link.py            # full: 20 s round trips ×3, then 200 Hz for 60 s
     .venv/bin/python benchmarks/link.py --quick    # a few seconds each, for a smoke test

@@ -1,8 +1,8 @@
 """Render benchmark: our RGB-D camera against stock pyrender and MuJoCo's renderer, side by side.
 
 All variants render the same playground along the same flight path at 640×480 (colour + depth) in one
-run, on the same GL backend. One line per variant with its fps and ms/frame, then the ratios the issue
-targets. Reproduce with:  .venv/bin/python benchmarks/render.py [--frames N]
+run, on the same GL backend. One line per variant with its fps and ms/frame, then the ratios the targets
+name. Reproduce with:  .venv/bin/python benchmarks/render.py [--frames N]
 
 (a) ours, default effects, pipelined (`render_async`: GL frame k+1 while effects of frame k run)
 (a1) the same, synchronous `render` (one frame's latency)

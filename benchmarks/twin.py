@@ -1,4 +1,4 @@
-"""Benchmark: the digital twin (issue 8) — predictor vs the setpoint baseline, and the paper's fault
+"""Benchmark: the digital twin — predictor vs the setpoint baseline, and the paper's fault
 experiment with the twin EKF in the loop. Reports seeds ≥ 1000 only (tuning used seeds 0–99).
 
 Run:  .venv/bin/python benchmarks/twin.py [--seeds 1000 1001 1002] [--out DIR] [--predictor-s 120]

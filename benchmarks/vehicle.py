@@ -1,4 +1,4 @@
-"""Benchmark: vehicle physics + controller speed (issue 3), one process, one core.
+"""Benchmark: vehicle physics + controller speed, one process, one core.
 
 Run:  .venv/bin/python benchmarks/vehicle.py [--sim-seconds 60] [--repeats 3]
 

@@ -1,4 +1,4 @@
-"""VIO accuracy and speed benchmark (issue 5), with OpenCV's RGB-D odometry side by side.
+"""VIO accuracy and speed benchmark, with OpenCV's RGB-D odometry side by side.
 
     .venv/bin/python benchmarks/vio.py [--scenarios default aggressive high-altitude] [--seeds 1000]
                                        [--data-dir /tmp/skytwin-bench-vio] [--out results.json]

@@ -12,9 +12,10 @@ import gtsam
 import numpy as np
 
 from skytwin.core.errors import FusionError
+from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 from skytwin.core.measurements import ImuSample
 
-GRAVITY_M_S2 = 9.80665  # standard gravity; ENU gravity vector is (0, 0, −g)
+GRAVITY_M_S2 = STANDARD_GRAVITY_M_S2  # ENU gravity vector is (0, 0, −g)
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Baked lighting: sun + sky ambient + contact shadows, computed once into per-vertex colours.
 
 The renderer then draws unlit (pyrender FLAT: texture × vertex colour), which is 5–10× cheaper
-than lit PBR on llvmpipe (DESIGN.md) and still looks lit. Shadows are found by casting each vertex's
+than lit PBR on llvmpipe (docs/DESIGN.md) and still looks lit. Shadows are found by casting each vertex's
 ray towards the sun against the layout's boxes (slab test) and tree crowns (spheres).
 """
 

@@ -31,7 +31,7 @@ from skytwin.scene.textures import TEXTURE_SPECS, load_texture
 
 log = logging.getLogger(__name__)
 
-TRIANGLE_BUDGET = 30_000  # DESIGN.md: ≤ 30k triangles keeps FLAT RGB-D at ≥ 40 fps
+TRIANGLE_BUDGET = 30_000  # docs/DESIGN.md: ≤ 30k triangles keeps FLAT RGB-D at ≥ 40 fps
 LINE_WIDTH_M = 0.12  # football pitch line width (IFAB: ≤ 12 cm)
 # Layers above the grass (z-offsets in metres), large enough for a 24-bit depth buffer at 100 m.
 Z_PITCH, Z_ASPHALT, Z_TRACK, Z_LINES = 0.01, 0.01, 0.02, 0.03

@@ -1,6 +1,6 @@
 """An estimate trajectory for replay, as PoseEstimates: TUM (ENU body pose) + `NAME.cov.csv`.
 
-The file formats are `skytwin.io.trajectory`'s (DESIGN.md contracts); this checks the order, pairs each pose
+The file formats are `skytwin.io.trajectory`'s (docs/DESIGN.md contracts); this checks the order, pairs each pose
 with its covariance row (`skytwin.io.trajectory.match_times`) and says what is missing. Poses without a row, or with no
 covariance file at all (logged), get an all-NaN covariance, which goes out on the link as "unknown".
 """

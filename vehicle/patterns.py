@@ -3,7 +3,7 @@
 Geometry defaults: the pitch is 105×68 m centred on the origin; the 400 m running track is the IAAF
 standard shape around it: two 84.39 m straights along x (east) and two semicircles of inner radius
 36.5 m centred at x = ±42.195 m. Its measurement line runs 0.30 m outside the kerb, which makes a lap
-exactly 400 m. Altitudes default to 3–8 m (DESIGN.md: camera pitch and depth range).
+exactly 400 m. Altitudes default to 3–8 m (docs/DESIGN.md: camera pitch and depth range).
 
 Every pattern is a `SplinePath`; `mission(path, ...)` wraps one in a take-off from the ground, a smooth
 turn to the path's heading, the pattern itself, and a landing. Altitude arguments are a height [m]
@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from skytwin.core.errors import VehicleError
+from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 from skytwin.vehicle.trajectory import (
     HoldSegment,
     PathSegment,
@@ -31,7 +32,7 @@ TRACK_INNER_RADIUS_M = 36.5
 TRACK_CENTRE_X_M = 42.195
 TRACK_LINE_OFFSET_M = 0.30
 PITCH_SIZE_M = (105.0, 68.0)
-GRAVITY_M_S2 = 9.80665
+GRAVITY_M_S2 = STANDARD_GRAVITY_M_S2
 
 Altitude = float | tuple[float, float]
 

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 from skytwin.core.scenario import Scenario, TrajectoryConfig
 from skytwin.vehicle.params import VehicleParams, load_nominal_params
 from skytwin.vehicle.patterns import aggressive_path, figure_eight_path, hover, lawnmower_path, mission, track_path
@@ -73,5 +74,5 @@ def trajectory_from_config(config: TrajectoryConfig, duration_s: float) -> Traje
         patterns = [(lawnmower_path(low, tuple(config.lawnmower_size_m), centre_m=centre), 1.0)]
     else:  # aggressive
         patterns = [(aggressive_path(altitude, speed, config.tilt_deg, centre), laps)]
-        accel = max(accel, 0.5 * 9.80665 * math.tan(math.radians(config.tilt_deg)))
+        accel = max(accel, 0.5 * STANDARD_GRAVITY_M_S2 * math.tan(math.radians(config.tilt_deg)))
     return mission(patterns, speed, max_accel_m_s2=accel, yaw_rad=yaw, name=config.kind)

@@ -16,8 +16,8 @@ import numpy as np
 
 from skytwin.core.config import StrictModel
 from skytwin.core.scenario import ParameterErrorConfig
+from skytwin.core.seeding import stream_rng
 from skytwin.vehicle.params import VehicleParams, load_nominal_params, params_from_dict
-from skytwin.vehicle.seeding import stream_rng
 from skytwin.vehicle.wind import WindModel, WindOptions, draw_mean_wind
 
 INERTIA_Z_CAP = 0.995  # I_z ≤ 0.995·(I_x + I_y) for a drawn true inertia

@@ -4,7 +4,7 @@ A track's landmark enters the smoother either from the aligned depth (one observ
 gets a virtual-stereo factor) or, without depth, once it has been seen from two keyframes with enough
 parallax, triangulated with gtsam.triangulatePoint3 on the current pose estimates. Once the smoother
 has marginalised a landmark's key (its last observation is older than the lag), a later observation
-needs a new key (DESIGN.md gtsam findings): `key_alive` says whether the old one may still be used.
+needs a new key (docs/DESIGN.md gtsam findings): `key_alive` says whether the old one may still be used.
 Positions are world ENU [m].
 """
 

@@ -2,7 +2,7 @@
 
 Units are in the field comments. Frames: body = IMU = FLU; camera = optical (x right, y down, z fwd);
 `T_body_camera` is p_body = T · p_camera (a dataset's cam0 `T_BS`). Defaults were tuned on seeds 0–99
-(see BENCHMARKS.md, "VIO (issue 5)").
+(see BENCHMARKS.md, "VIO").
 """
 
 from __future__ import annotations
@@ -15,9 +15,10 @@ from pydantic import Field, field_validator
 from skytwin.core.checks import check_pose
 from skytwin.core.config import StrictModel, validate
 from skytwin.core.errors import CheckError, ConfigError
+from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 
 #: Standard gravity [m/s²] (ISO 80000-3), what our simulator's IMU uses.
-STANDARD_GRAVITY = 9.80665
+STANDARD_GRAVITY = STANDARD_GRAVITY_M_S2
 
 
 class ImuNoiseOptions(StrictModel):

@@ -1,4 +1,4 @@
-# Tight figure-eights at 5 m/s needing 30° of tilt (the vehicle issue's aggressive profile): large rates for the
+# Tight figure-eights at 5 m/s needing 30° of tilt (the aggressive profile): large rates for the
 # IMU, motion blur for the camera.
 name: aggressive
 description: fast figure-eights at 5 m/s with 30° tilt, 3-8 m

@@ -8,7 +8,7 @@
 #   [P]  paper Table 1 (rotor): C_T, rho, n_max, D, C_pow.
 #   [A]  AirSim AirLib MultiRotorParams.hpp / RotorParams.hpp (setupFrameGenericQuad): mass, arm
 #        length, body box, motor time constant 0.005 s, linear drag coefficient 1.3/4 = 0.325.
-#   [D]  skytwin DESIGN.md "Reference numbers": inertia, physics step 1.25 ms (800 Hz).
+#   [D]  skytwin docs/DESIGN.md "Reference numbers": inertia, physics step 1.25 ms (800 Hz).
 
 body:
   mass_kg: 1.0                    # [kg] total take-off mass [A]

@@ -1,4 +1,4 @@
-"""Domain randomisation and batch dataset generation (issue 10).
+"""Domain randomisation and batch dataset generation.
 
 - `spec`: the pydantic batch spec (base scenario, a range or choices per knob, count, base seed).
 - `variation`: `plan_sequence(spec, base, index)` → a `SequencePlan` (concrete Scenario + scene and

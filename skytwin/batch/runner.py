@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 STALE_DIR = ".stale"
 MANIFEST_SAVE_INTERVAL_S = 2.0  # the manifest is rewritten at most this often while tasks finish (and at the end)
 #: CPUs one sequence keeps busy: with the camera, GL + the effects thread + two PNG encoder threads fill two
-#: cores (BENCHMARKS.md, "Batch generation (issue 10)": 2 workers on 2 cores are no faster than 1)
+#: cores (BENCHMARKS.md, "Batch generation": 2 workers on 2 cores are no faster than 1)
 CPUS_PER_CAMERA_SEQUENCE = 2
 
 
@@ -133,6 +133,100 @@ def _finished_record(plan: SequencePlan, dump: dict[str, Any], outcome: dict[str
             "timing": {**timing, "attempts": attempts, "finished_utc": _utc_now()}}
 
 
+def _prepare_out(out: str | Path) -> Path:
+    out = Path(out).absolute()
+    if out.exists() and not out.is_dir():
+        raise BatchError(f"{out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BatchError(f"{out}: cannot create ({error.strerror})") from None
+    return out
+
+
+def _triage(plans: list[SequencePlan], manifest: Manifest, out: Path, verify: str,
+            result: BatchResult) -> deque[tuple[SequencePlan, dict[str, Any]]]:
+    """The sequences still to generate; finished ones are verified and skipped, an unrecorded complete one
+    from the same plan is adopted, anything else in the way is moved aside (never deleted)."""
+    todo: deque[tuple[SequencePlan, dict[str, Any]]] = deque()
+    for plan in plans:
+        dump = plan.model_dump(mode="json")
+        record = manifest.finished(plan.name)
+        folder = out / plan.name
+        if record is not None:
+            if record.get("plan") != dump:
+                raise BatchError(f"{folder}: finished from a different plan (the spec's variation for it "
+                                 "changed); use another --out, or move the folder and its manifest away")
+            if folder.is_dir():
+                verify_checksums(folder, record["checksum"], full=verify == "full")
+                result.skipped.append(plan.name)
+                continue
+            log.warning("%s: recorded as finished but the folder is gone; generating it again", plan.name)
+        elif folder.exists():
+            digest = _adoptable(folder, plan)
+            if digest is not None:
+                log.warning("%s: finished but not in the manifest (interrupted run); adopting it", plan.name)
+                manifest.sequences[plan.name] = _finished_record(plan, dump, {"checksum": digest}, 0)
+                result.skipped.append(plan.name)
+                continue
+            log.warning("%s: unfinished or foreign folder moved to %s", plan.name, _move_aside(out, folder))
+        todo.append((plan, dump))
+    return todo
+
+
+class _Scheduler:
+    """Keeps `workers` sequences in flight on an executor, retries failures up to the spec's `max_attempts`,
+    records each outcome in the manifest (saved every `MANIFEST_SAVE_INTERVAL_S`)."""
+
+    def __init__(self, spec: BatchSpec, out: Path, manifest: Manifest, result: BatchResult, bar,
+                 encode_workers: int, fail_attempts: Mapping[int, int]) -> None:
+        self.spec, self.out, self.manifest, self.result, self.bar = spec, out, manifest, result, bar
+        self.encode_workers, self.fail_attempts = encode_workers, dict(fail_attempts)
+        self.pending: dict[Any, tuple[SequencePlan, dict[str, Any]]] = {}
+        self.attempts: dict[str, int] = {}
+
+    def run(self, ex, todo: deque) -> None:
+        last_save = time.perf_counter()
+        while todo or self.pending:
+            while todo and len(self.pending) < ex.workers:
+                self._submit(ex, *todo.popleft())
+            for handle, outcome, error in ex.wait_any(list(self.pending)):
+                plan, dump = self.pending.pop(handle)
+                if self._record(plan, dump, outcome, error):
+                    todo.append((plan, dump))
+            if time.perf_counter() - last_save >= MANIFEST_SAVE_INTERVAL_S:
+                self.manifest.save()
+                last_save = time.perf_counter()
+
+    def _submit(self, ex, plan: SequencePlan, dump: dict[str, Any]) -> None:
+        n = self.attempts[plan.name] = self.attempts.get(plan.name, 0) + 1
+        job = SequenceJob(str(self.out), dump, n, fail_after_write=n <= self.fail_attempts.get(plan.index, 0),
+                          encode_workers=self.encode_workers)
+        self.pending[ex.submit(run_sequence, job)] = (plan, dump)
+
+    def _record(self, plan: SequencePlan, dump: dict[str, Any], outcome, error) -> bool:
+        """Record one outcome; True when the sequence is to be tried again."""
+        n, result = self.attempts[plan.name], self.result
+        if error is None:
+            self.manifest.sequences[plan.name] = _finished_record(plan, dump, outcome, n)
+            result.generated.append(plan.name)
+            result.sequence_wall_s[plan.name] = outcome["wall_s"]
+            self.bar.update(1)
+            return False
+        if n < self.spec.max_attempts:
+            log.warning("%s: attempt %d of %d failed (%s: %s); trying again", plan.name, n, self.spec.max_attempts,
+                        type(error).__name__, error)
+            result.retried += 1
+            return True
+        message = f"{type(error).__name__}: {error}"
+        log.error("%s: failed after %d attempt(s): %s", plan.name, n, message)
+        result.failed[plan.name] = message
+        self.manifest.sequences[plan.name] = {"status": "failed", "index": plan.index, "seed": plan.seed,
+                                              "attempts": n, "error": message, "failed_utc": _utc_now()}
+        self.bar.update(1)
+        return False
+
+
 def generate_batch(spec: BatchSpec | str | Path, out: str | Path, *, executor: str = "local",
                    address: str | None = None, workers: int | None = None, verify: str = "full",
                    progress: bool = True, encode_workers: int = 2,
@@ -146,10 +240,6 @@ def generate_batch(spec: BatchSpec | str | Path, out: str | Path, *, executor: s
     and file presence only. `fail_attempts` {sequence index: n} makes the first n attempts of that
     sequence fail after writing (a test hook for the retry path; never set it in production).
     """
-    from tqdm import tqdm
-
-    from skytwin.batch.executors import make_executor
-
     wall0 = time.perf_counter()
     if verify not in ("full", "quick"):
         raise BatchError(f"verify must be 'full' or 'quick', got {verify!r}")
@@ -159,108 +249,57 @@ def generate_batch(spec: BatchSpec | str | Path, out: str | Path, *, executor: s
         spec, base_dir = load_batch_spec(spec)
     base = _base_scenario(spec, base_dir)
     plans = [plan_sequence(spec, base, i) for i in range(spec.count)]  # validates every sequence up front
-    out = Path(out).absolute()
-    if out.exists() and not out.is_dir():
-        raise BatchError(f"{out}: exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise BatchError(f"{out}: cannot create ({error.strerror})") from None
-    fail_attempts = dict(fail_attempts or {})
-
+    out = _prepare_out(out)
     with BatchLock(out):
         manifest = Manifest.load(out) or Manifest.new(out, spec.model_dump(mode="json"), spec.base_scenario)
         manifest.data["spec"] = spec.model_dump(mode="json")  # a rerun may have grown `count`
         shutil.rmtree(out / STAGING_DIR, ignore_errors=True)
         result = BatchResult(out, executor, 0, spec.count)
-        todo: deque[tuple[SequencePlan, dict[str, Any]]] = deque()
-        for plan in plans:
-            dump = plan.model_dump(mode="json")
-            record = manifest.finished(plan.name)
-            folder = out / plan.name
-            if record is not None:
-                if record.get("plan") != dump:
-                    raise BatchError(f"{folder}: finished from a different plan (the spec's variation for it "
-                                     "changed); use another --out, or move the folder and its manifest away")
-                if folder.is_dir():
-                    verify_checksums(folder, record["checksum"], full=verify == "full")
-                    result.skipped.append(plan.name)
-                    continue
-                log.warning("%s: recorded as finished but the folder is gone; generating it again", plan.name)
-            elif folder.exists():
-                digest = _adoptable(folder, plan)
-                if digest is not None:
-                    log.warning("%s: finished but not in the manifest (interrupted run); adopting it", plan.name)
-                    manifest.sequences[plan.name] = _finished_record(plan, dump, {"checksum": digest}, 0)
-                    result.skipped.append(plan.name)
-                    continue
-                log.warning("%s: unfinished or foreign folder moved to %s", plan.name, _move_aside(out, folder))
-            todo.append((plan, dump))
-
-        run: dict[str, Any] = {"started_utc": _utc_now(), "executor": executor, "address": address,
-                               "host": socket.gethostname(), "cpu_count": os.cpu_count(),
-                               "skipped": len(result.skipped), "to_generate": len(todo)}
-        attempts = {plan.name: 0 for plan, _ in todo}
-        bar = tqdm(total=spec.count, initial=len(result.skipped), unit="seq", desc=spec.name, disable=not progress)
-        pending: dict[Any, tuple[SequencePlan, dict[str, Any]]] = {}
-        ex = None
-        last_save = time.perf_counter()
-        try:
-            if todo:
-                t_ex = time.perf_counter()
-                ex = make_executor(executor, address, workers,
-                                   cpus_per_task=CPUS_PER_CAMERA_SEQUENCE if spec.camera else 1)
-                result.executor, result.workers = ex.describe(), ex.workers
-                run.update(workers=ex.workers, executor_start_s=round(time.perf_counter() - t_ex, 3))
-                log.info("batch %s: %d to generate, %d already finished, on %s", spec.name, len(todo),
-                         len(result.skipped), ex.describe())
-            while todo or pending:
-                while todo and len(pending) < ex.workers:
-                    plan, dump = todo.popleft()
-                    attempts[plan.name] += 1
-                    job = SequenceJob(str(out), dump, attempts[plan.name],
-                                      fail_after_write=attempts[plan.name] <= fail_attempts.get(plan.index, 0),
-                                      encode_workers=encode_workers)
-                    pending[ex.submit(run_sequence, job)] = (plan, dump)
-                for handle, outcome, error in ex.wait_any(list(pending)):
-                    plan, dump = pending.pop(handle)
-                    n = attempts[plan.name]
-                    if error is None:
-                        manifest.sequences[plan.name] = _finished_record(plan, dump, outcome, n)
-                        result.generated.append(plan.name)
-                        result.sequence_wall_s[plan.name] = outcome["wall_s"]
-                        bar.update(1)
-                    elif n < spec.max_attempts:
-                        log.warning("%s: attempt %d of %d failed (%s: %s); trying again", plan.name, n,
-                                    spec.max_attempts, type(error).__name__, error)
-                        result.retried += 1
-                        todo.append((plan, dump))
-                    else:
-                        message = f"{type(error).__name__}: {error}"
-                        log.error("%s: failed after %d attempt(s): %s", plan.name, n, message)
-                        result.failed[plan.name] = message
-                        manifest.sequences[plan.name] = {"status": "failed", "index": plan.index, "seed": plan.seed,
-                                                         "attempts": n, "error": message, "failed_utc": _utc_now()}
-                        bar.update(1)
-                if time.perf_counter() - last_save >= MANIFEST_SAVE_INTERVAL_S:
-                    manifest.save()
-                    last_save = time.perf_counter()
-        finally:
-            bar.close()
-            if ex is not None:
-                if pending:
-                    ex.cancel(list(pending))
-                ex.close()
-            result.wall_s = time.perf_counter() - wall0
-            run.update(finished_utc=_utc_now(), wall_s=round(result.wall_s, 3), generated=len(result.generated),
-                       failed=len(result.failed), retried=result.retried,
-                       sequences_per_hour=round(result.sequences_per_hour, 2),
-                       completed=not todo and not pending)
-            manifest.data.setdefault("runs", []).append(run)
-            manifest.save()
-            try:
-                (out / STAGING_DIR).rmdir()  # only when empty: nothing unfinished is left behind
-            except OSError:
-                pass
+        todo = _triage(plans, manifest, out, verify, result)
+        _run_todo(spec, out, manifest, result, todo, (executor, address, workers), progress, encode_workers,
+                  fail_attempts or {}, wall0)
     log.info("%s", result.summary())
     return result
+
+
+def _run_todo(spec: BatchSpec, out: Path, manifest: Manifest, result: BatchResult, todo: deque, where: tuple,
+              progress: bool, encode_workers: int, fail_attempts: Mapping[int, int], wall0: float) -> None:
+    """Generate `todo` on the executor `where` = (kind, address, workers); the run's record goes into the
+    manifest whatever happens."""
+    from tqdm import tqdm
+
+    from skytwin.batch.executors import make_executor
+
+    executor, address, workers = where
+    run: dict[str, Any] = {"started_utc": _utc_now(), "executor": executor, "address": address,
+                           "host": socket.gethostname(), "cpu_count": os.cpu_count(),
+                           "skipped": len(result.skipped), "to_generate": len(todo)}
+    bar = tqdm(total=spec.count, initial=len(result.skipped), unit="seq", desc=spec.name, disable=not progress)
+    scheduler = _Scheduler(spec, out, manifest, result, bar, encode_workers, fail_attempts)
+    ex = None
+    try:
+        if todo:
+            t_ex = time.perf_counter()
+            ex = make_executor(executor, address, workers, cpus_per_task=CPUS_PER_CAMERA_SEQUENCE if spec.camera else 1)
+            result.executor, result.workers = ex.describe(), ex.workers
+            run.update(workers=ex.workers, executor_start_s=round(time.perf_counter() - t_ex, 3))
+            log.info("batch %s: %d to generate, %d already finished, on %s", spec.name, len(todo),
+                     len(result.skipped), ex.describe())
+            scheduler.run(ex, todo)
+    finally:
+        bar.close()
+        if ex is not None:
+            if scheduler.pending:
+                ex.cancel(list(scheduler.pending))
+            ex.close()
+        result.wall_s = time.perf_counter() - wall0
+        run.update(finished_utc=_utc_now(), wall_s=round(result.wall_s, 3), generated=len(result.generated),
+                   failed=len(result.failed), retried=result.retried,
+                   sequences_per_hour=round(result.sequences_per_hour, 2),
+                   completed=not todo and not scheduler.pending)
+        manifest.data.setdefault("runs", []).append(run)
+        manifest.save()
+        try:
+            (out / STAGING_DIR).rmdir()  # only when empty: nothing unfinished is left behind
+        except OSError:
+            pass

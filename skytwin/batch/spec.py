@@ -80,7 +80,7 @@ class LayoutVariation(StrictModel):
 
 class WindVariation(StrictModel):
     """Mean wind speed [m/s] (a fixed value per sequence), its direction (drawn uniformly over the
-    compass), and a scale on the base scenario's gust σ. Wind stays on (DESIGN.md honesty rules)."""
+    compass), and a scale on the base scenario's gust σ. Wind stays on (docs/DESIGN.md honesty rules)."""
 
     mean_speed_m_s: Annotated[Range, _within(0.0, 40.0)] = (0.5, 5.0)
     gust_scale: Annotated[Range, _within(0.0, 10.0)] = (0.5, 1.5)

@@ -7,7 +7,7 @@ the plan of sequence i does not depend on `count`. Drawn floats are rounded (6 s
 manifests stay readable; the rounded values are the ones used.
 
 IMU grades (continuous-time figures; only the noise and bias terms change, rate and ranges stay):
-- consumer: the scenario defaults, MPU-6000-class (DESIGN.md reference numbers).
+- consumer: the scenario defaults, MPU-6000-class (docs/DESIGN.md reference numbers).
 - tactical: Honeywell HG4930-class MEMS IMU, typical data-sheet figures: gyro angle random walk
   0.04 °/√h (1.16e-5 rad/s/√Hz), in-run bias stability 0.25 °/h (1.21e-6 rad/s); accel velocity
   random walk 0.03 m/s/√h (5.0e-4 m/s²/√Hz), bias stability 25 µg (2.45e-4 m/s²). Quoted from

@@ -8,6 +8,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+#: standard gravity [m/s²] (CGPM 1901); in world ENU gravity is (0, 0, −g)
+STANDARD_GRAVITY_M_S2 = 9.80665
+
 #: Rotation taking optical-frame vectors (x right, y down, z forward) into a FLU-like camera body
 #: frame (x forward, y left, z up): columns are the optical axes expressed in FLU.
 R_FLU_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])

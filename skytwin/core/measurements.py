@@ -73,7 +73,7 @@ class Intrinsics:
         return [float(self.fx), float(self.fy), float(self.cx), float(self.cy)]
 
 
-#: RealSense D435 colour stream at 640×480, factory calibration (DESIGN.md reference numbers).
+#: RealSense D435 colour stream at 640×480, factory calibration (docs/DESIGN.md reference numbers).
 D435_COLOR_640x480 = Intrinsics(fx=612.4, fy=610.6, cx=314.3, cy=237.8, width=640, height=480)
 
 

@@ -5,7 +5,7 @@ file and raises `ConfigError` naming the field path and the bad value. Units are
 (`_s`, `_m`, `_hz`, `_deg`, ...); world vectors are ENU (x east, y north, z up), body vectors FLU.
 
 Sensor defaults and their sources:
-- IMU, MPU-6000-class (DESIGN.md reference numbers, continuous time): gyro white noise 8.73e-5
+- IMU, MPU-6000-class (docs/DESIGN.md reference numbers, continuous time): gyro white noise 8.73e-5
   rad/s/√Hz (0.30 deg/√h), bias instability 4.6 deg/h = 2.23e-5 rad/s with correlation time 500 s;
   accel white noise 2.35e-3 m/s²/√Hz, bias instability 36 µg = 3.53e-4 m/s² with τ 800 s. Full scale
   ±2000 deg/s and ±16 g (InvenSense MPU-6000 product specification rev. 3.4, §6.1–6.2).
@@ -24,7 +24,6 @@ Sensor defaults and their sources:
 
 from __future__ import annotations
 
-import zlib
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -34,10 +33,11 @@ from pydantic import Field, field_validator, model_validator
 
 from skytwin.core.config import StrictModel, load_yaml, validate
 from skytwin.core.errors import ConfigError
+from skytwin.core.seeding import stream_rng
 
 Vec3 = tuple[float, float, float]
 Axis = Literal["east", "north", "up"]
-PHYSICS_RATE_HZ = 800.0  # DESIGN.md: physics step 1.25 ms; every sensor rate must divide it
+PHYSICS_RATE_HZ = 800.0  # docs/DESIGN.md: physics step 1.25 ms; every sensor rate must divide it
 _AXIS_ALIASES = {"x": "east", "e": "east", "y": "north", "n": "north", "z": "up", "u": "up"}
 
 
@@ -46,15 +46,6 @@ def _on_physics_steps(rate: float) -> float:
     if abs(steps - round(steps)) > 1e-9:
         raise ValueError(f"{rate:g} Hz must divide the {PHYSICS_RATE_HZ:g} Hz physics rate (samples land on steps)")
     return rate
-
-
-def stream_rng(seed: int, stream: str) -> np.random.Generator:
-    """The numpy Generator of one named random stream of a scenario (e.g. "imu0", "gps0").
-
-    Seeded from (scenario seed, CRC-32 of the stream name), so adding a stream never shifts another.
-    Same construction as `skytwin.vehicle.seeding.stream_rng`, so a (seed, name) pair is one stream.
-    """
-    return np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(zlib.crc32(stream.encode()),)))
 
 
 class Origin(StrictModel):

@@ -256,8 +256,9 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
             md += [f"![{title}](figures/{img.name})", ""]
     md += ["## Settings", "", "| setting | value |", "|---|---|"]
     md += [f"| {k} | {str(v).replace('|', '/')} |" for k, v in settings.items()]
-    md += ["", "## Outputs", "", "- `metrics.json` (DESIGN.md's schema), `trajectories/NAME.txt` + `NAME.cov.csv`, "
-           "`trajectories/groundtruth.txt` (body, ENU, TUM), `dataset/` (EuRoC + TUM).", ""]
+    md += ["", "## Outputs", "", "- `metrics.json` (the schema of skytwin's docs/DESIGN.md), "
+           "`trajectories/NAME.txt` + `NAME.cov.csv`, `trajectories/groundtruth.txt` (body, ENU, TUM), "
+           "`dataset/` (EuRoC + TUM).", ""]
     md_path = out / "report.md"
     md_path.write_text("\n".join(md))
     html_path = out / "report.html"

@@ -1,7 +1,8 @@
-"""PNG encoding for dataset images, with the filter chosen per image type (DESIGN.md findings).
+"""PNG encoding for dataset images, with the filter chosen per image type (docs/DESIGN.md, "Findings about
+the libraries").
 
-Measured here on rendered frames of the `default` scenario (640×480, zlib level 1, one thread, machine
-shared, so ±20 %): per frame, time and size —
+Measured on rendered frames of the `default` scenario (640×480, zlib level 1, one thread, on 2 cores under
+other load, so ±20 %): per frame, time and size —
 
     RGB   default filters + default strategy  30 ms  497 kB
     RGB   default filters + RLE               27 ms  439 kB

@@ -1,4 +1,4 @@
-"""Dataset writer: the EuRoC/ASL `mav0/` layout plus `tum/` lists, exactly as DESIGN.md's contracts say.
+"""Dataset writer: the EuRoC/ASL `mav0/` layout plus `tum/` lists, exactly as docs/DESIGN.md's contracts say.
 
     OUT/mav0/cam0/{data.csv, sensor.yaml, data/<ns>.png}        RGB (8-bit, 3 channels)
     OUT/mav0/depth0/{data.csv, sensor.yaml, data/<ns>.png}      16-bit depth, depth_scale 1000/m, 0 invalid

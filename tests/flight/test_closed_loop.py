@@ -57,7 +57,7 @@ def test_both_pose_graphs_ran_online(flight) -> None:
 
 
 def test_online_estimator_never_imports_the_simulator() -> None:
-    """vio/ and fusion/ never import scene/, vehicle/, render/ or twin_link/ (DESIGN.md), the online one included."""
+    """vio/ and fusion/ never import scene/, vehicle/, render/ or twin/ (docs/DESIGN.md), the online one included."""
     import ast
     from pathlib import Path
 

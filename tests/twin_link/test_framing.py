@@ -61,7 +61,7 @@ def test_random_bytes_never_raise_and_buffer_stays_bounded():
 
 
 def test_stock_pymavlink_loses_the_frame_after_a_truncated_one():
-    """The finding we work around (DESIGN.md): pymavlink's parser also drops the next frame."""
+    """The finding we work around (docs/DESIGN.md): pymavlink's parser also drops the next frame."""
     a, b, c = _frames(3)
     stock = mavlink.MAVLink(None)
     stock.robust_parsing = True

@@ -72,7 +72,7 @@ def _forged_huge_timestamp_frame() -> bytes:
 
 
 def test_forged_timestamp_locks_out_the_real_sender_in_stock_pymavlink(key):
-    """The flaw (DESIGN.md, pymavlink findings): the stream timestamp is stored before the signature check."""
+    """The flaw (docs/DESIGN.md, pymavlink findings): the stream timestamp is stored before the signature check."""
     stock = mavlink.MAVLink(None)
     stock.signing.secret_key = key
     stock.signing.timestamp = signing_timestamp_now()

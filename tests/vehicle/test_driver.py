@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 
 from skytwin.core.measurements import PoseEstimate
+from skytwin.core.seeding import stream_rng
 from skytwin.vehicle.controller import CascadeController, ControllerOptions
 from skytwin.vehicle.driver import FlightDriver
 from skytwin.vehicle.params import load_nominal_params
 from skytwin.vehicle.patterns import hover, mission, waypoint_path
-from skytwin.vehicle.seeding import stream_rng
 from skytwin.vehicle.sim import QuadrotorSim
 from skytwin.vehicle.state_source import EstimateSource
 

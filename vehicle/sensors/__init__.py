@@ -1,6 +1,6 @@
 """Sensor models fed by simulator truth (`BodyState`): IMU, GPS, magnetometer, barometer.
 
-Pure numpy, one seeded Generator per sensor (`Scenario.rng("imu0")` etc.), frames as in DESIGN.md
+Pure numpy, one seeded Generator per sensor (`Scenario.rng("imu0")` etc.), frames as in docs/DESIGN.md
 (world ENU, body FLU). `SensorSuite.from_scenario` builds all four with the dataset's stream names.
 """
 

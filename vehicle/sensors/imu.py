@@ -23,12 +23,13 @@ from scipy.spatial.transform import Rotation
 
 from skytwin.core.checks import check_finite
 from skytwin.core.errors import SensorError
+from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 from skytwin.core.measurements import BodyState, ImuSample
 from skytwin.core.scenario import ImuConfig
 from skytwin.vehicle.sensors.processes import gauss_markov, gm_phi, gm_sigma_for_bias_instability, white_sigma
 
 #: Standard gravity [m/s²] (ISO 80000-3 / CGPM 1901).
-STANDARD_GRAVITY = 9.80665
+STANDARD_GRAVITY = STANDARD_GRAVITY_M_S2
 GRAVITY_WORLD = np.array([0.0, 0.0, -STANDARD_GRAVITY])  # ENU
 
 
