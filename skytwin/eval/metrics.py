@@ -65,6 +65,19 @@ def umeyama_se3(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return R, mu_d - R @ mu_s
 
 
+def anchor_at_first_pose(p_est0: np.ndarray, q_est0_wxyz: np.ndarray, p_ref0: np.ndarray,
+                         q_ref0_wxyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of the yaw + translation that puts an estimate's first pose on the truth's: the gauge of a
+    VIO, whose position and yaw are unobservable and fixed at its start (gravity fixes roll and pitch)."""
+    from scipy.spatial.transform import Rotation
+
+    delta = (Rotation.from_quat(np.roll(q_ref0_wxyz, -1)) * Rotation.from_quat(np.roll(q_est0_wxyz, -1)).inv())
+    m = delta.as_matrix()
+    yaw = np.arctan2(m[1, 0], m[0, 0])
+    R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    return R, np.asarray(p_ref0, float) - R @ np.asarray(p_est0, float)
+
+
 def translation_errors(p_est: np.ndarray, p_ref: np.ndarray) -> np.ndarray:
     """Per-pose error vectors p_est − p_ref (N×3) [m]."""
     return np.asarray(p_est, float) - np.asarray(p_ref, float)
