@@ -27,6 +27,7 @@ from skytwin.core.errors import DatasetError
 from skytwin.core.frames import camera_mount_T_body_camera
 from skytwin.core.measurements import ActuatorCommand, BodyState, D435_COLOR_640x480, Intrinsics, Setpoint
 from skytwin.core.scenario import Scenario, TrajectoryConfig, load_scenario
+from skytwin.io.marker import check_replaceable
 from skytwin.io.writer import DatasetMeta, DatasetWriter
 
 log = logging.getLogger(__name__)
@@ -177,6 +178,7 @@ def generate(scenario: Scenario | str | Path, out: str | Path, *, duration_s: fl
         scenario = load_scenario(scenario)
     if Path(out).exists() and not force:  # fail before the expensive set-up (the writer checks again)
         raise DatasetError(f"{Path(out).absolute()}: already exists; pass --force to replace it")
+    check_replaceable(out)  # --force replaces only a folder skytwin made
     planned_s = scenario.duration_s
     scenario = scenario.with_overrides(duration_s=duration_s, seed=seed)
     use_camera = scenario.camera.enabled if camera is None else camera

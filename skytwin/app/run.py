@@ -32,6 +32,7 @@ import numpy as np
 
 from skytwin.core.errors import ConfigError, DatasetError, SkytwinError
 from skytwin.core.scenario import Scenario, load_scenario
+from skytwin.io.marker import check_replaceable, write_marker
 
 log = logging.getLogger(__name__)
 
@@ -149,9 +150,7 @@ def _check_writable(out: Path) -> None:
         raise DatasetError(f"--out {out}: cannot write in {parent} ({error.strerror})") from None
     if out.exists() and not out.is_dir():
         raise DatasetError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "metrics.json").is_file():
-        raise DatasetError(f"--out {out}: a non-empty folder that is not a previous `skytwin run` output; "
-                           "refusing to replace it")
+    check_replaceable(out)  # only an empty folder or one carrying skytwin's marker is replaced
 
 
 def _mark(partial: Path, text: str) -> None:
@@ -184,9 +183,12 @@ def run(options: RunOptions) -> RunResult:
     _check_writable(out)
     partial = out.with_name(out.name + ".partial")
     if partial.exists():
+        if not (partial / INCOMPLETE).is_file():
+            check_replaceable(partial)
         log.info("removing %s left by an earlier incomplete run", partial)
         shutil.rmtree(partial)
     partial.mkdir(parents=True)
+    write_marker(partial, "run")
     _mark(partial, f"skytwin run in progress (pid {os.getpid()}); not a complete output")
     try:
         result = _run_stages(scenario, options, partial)

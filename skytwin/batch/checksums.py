@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from skytwin.core.errors import BatchError
+from skytwin.io.marker import MARKER_NAME
 
 SUMS_NAME = "SHA256SUMS"
 _CHUNK = 1 << 20  # bytes read at a time
@@ -35,7 +36,8 @@ def file_sha256(path: Path) -> str:
 
 
 def _listing(folder: Path) -> tuple[str, int, int]:
-    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.relative_to(folder).as_posix() != SUMS_NAME)
+    skip = (SUMS_NAME, MARKER_NAME)  # the marker names the command line, which is not the data
+    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.relative_to(folder).as_posix() not in skip)
     lines, total = [], 0
     for path in files:
         lines.append(f"{file_sha256(path)}  {path.relative_to(folder).as_posix()}\n")

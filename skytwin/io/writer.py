@@ -48,6 +48,7 @@ from skytwin.core.measurements import (
 )
 from skytwin.core.scenario import GpsFaultConfig, Origin, Scenario
 from skytwin.io.csvio import csv_row, fmt, ns_to_tum, seconds_to_ns
+from skytwin.io.marker import check_replaceable, umask_mode, write_marker
 from skytwin.io.png import EncoderPool, encode_depth, encode_rgb
 from skytwin.io.sensor_yaml import dump_yaml, transform_to_yaml
 
@@ -183,6 +184,7 @@ class DatasetWriter:
         self.stats = WriterStats()
         if self.out_dir.exists() and not force:
             raise DatasetError(f"{self.out_dir}: already exists; pass force=True (--force) to replace it")
+        check_replaceable(self.out_dir)
         parent = self.out_dir.parent
         if not parent.is_dir():
             raise DatasetError(f"{self.out_dir}: parent directory {parent} does not exist or is not a directory")
@@ -190,6 +192,15 @@ class DatasetWriter:
             self._tmp = Path(tempfile.mkdtemp(prefix=f".{self.out_dir.name}.partial-", dir=parent))
         except OSError as error:
             raise _as_dataset_error(error, f"{self.out_dir}: cannot create a temp dir in {parent}") from None
+        try:
+            os.chmod(self._tmp, umask_mode())  # mkdtemp's 0700 is for secrets; a dataset follows the umask
+            write_marker(self._tmp, "dataset")  # first, so even a partial folder says who made it
+        except OSError as error:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise _as_dataset_error(error, f"{self.out_dir}: cannot set up {self._tmp}") from None
+        except DatasetError:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
         self._tables: dict[str, _Table] = {}
         self._frames: list[int] = []
         self._committed = False
@@ -377,6 +388,7 @@ class DatasetWriter:
         if self.out_dir.exists() or self.out_dir.is_symlink():
             if not self.force:
                 raise DatasetError(f"{self.out_dir}: appeared while writing; not replacing it without force")
+            check_replaceable(self.out_dir)
             old = Path(tempfile.mkdtemp(prefix=f".{self.out_dir.name}.old-", dir=self.out_dir.parent))
             os.rename(self.out_dir, old / "previous")
         os.rename(self._tmp, self.out_dir)
