@@ -12,6 +12,7 @@ import importlib
 import logging
 import sys
 
+from skytwin.app.signals import Terminated, install_sigterm_handler
 from skytwin.core.errors import SkytwinError
 
 #: verb modules, in the order `--help` lists them
@@ -50,11 +51,18 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s %(name)s: %(message)s"
     )
+    from skytwin.io.marker import set_command  # skytwin.io pulls numpy: not for `--help`
+
+    set_command(list(sys.argv[1:] if argv is None else argv))
+    install_sigterm_handler()
     try:
         return int(args.func(args) or 0)
     except SkytwinError as error:
         print(f"skytwin {args.verb}: error: {error}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"skytwin {args.verb}: terminated (SIGTERM); partial output removed or marked", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"skytwin {args.verb}: interrupted", file=sys.stderr)
         return 130
