@@ -37,12 +37,47 @@ def validate(model: type[ModelT], data: Any, source: str) -> ModelT:
 
 
 def load_yaml(path: str | Path) -> Any:
+    """A YAML file's data; ConfigError naming the file if it cannot be read, is not UTF-8 or not YAML."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise ConfigError(f"{path}: cannot read ({error.strerror})") from None
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {error.object[error.start]:#04x} at offset "
+                          f"{error.start}); save it as UTF-8") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML: {error}") from None
+
+
+def _given(data: Any, loc: tuple) -> bool:
+    """True if the location path `loc` (pydantic's) starts inside `data`'s keys."""
+    if not loc or not isinstance(data, dict) or loc[0] not in data:
+        return False
+    return len(loc) == 1 or not isinstance(data[loc[0]], dict) or _given(data[loc[0]], loc[1:])
+
+
+def validate_merged(model: type[ModelT], data: Any, overrides: dict[str, Any], source: str,
+                    overrides_source: str) -> ModelT:
+    """Validate `data` (which already holds `overrides` merged in), blaming `overrides_source` for errors
+    at a key the overrides gave and `source` for the rest, so a bad `--config` key names that file."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as error:
+        theirs = any(_given(overrides, tuple(item["loc"])) for item in error.errors())
+        raise ConfigError(format_validation_error(error, overrides_source if theirs else source)) from None
+
+
+def validate_flags(model: type[ModelT], data: dict[str, Any], flags: dict[str, str]) -> ModelT:
+    """Validate options that came from command-line flags; a one-line ConfigError naming the flag and value
+    (`flags` maps a field name to its flag, e.g. {"rate_hz": "--rate"})."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as error:
+        parts = []
+        for item in error.errors():
+            field = str(item["loc"][0]) if item["loc"] else "<root>"
+            parts.append(f"{flags.get(field, field)} {item.get('input')!r}: {item['msg'].lower()}")
+        raise ConfigError("; ".join(parts)) from None

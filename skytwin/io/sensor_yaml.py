@@ -61,6 +61,9 @@ def read_yaml(path: Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise DatasetError(f"{path}: cannot read ({error.strerror})") from None
+    except UnicodeDecodeError as error:
+        raise DatasetError(f"{path}: not UTF-8 text (byte {error.object[error.start]:#04x} at offset "
+                           f"{error.start})") from None
     if text.startswith("%YAML:"):
         text = text.split("\n", 1)[1] if "\n" in text else ""
     try:
