@@ -22,6 +22,7 @@ from skytwin.fusion.gps import GpsReport, GpsTrack, load_gps
 from skytwin.fusion.gps_imu import GpsImuFuser
 from skytwin.fusion.imu import ImuArrays, ImuNoise
 from skytwin.fusion.options import GpsImuOptions, PoseGraphOptions
+from skytwin.fusion.overlap import require_overlap
 from skytwin.fusion.pose_graph import FixRecord, GpsVioGraph
 from skytwin.fusion.vio_track import VioTrack
 from skytwin.io.csvio import seconds_to_ns
@@ -56,6 +57,7 @@ def fuse_gps_imu(dataset: str | Path, options: GpsImuOptions | None = None) -> F
         raise FusionError(f"{reader.root}: gps_imu needs imu0/data.csv")
     gps, report = load_gps(reader)
     imu = ImuArrays.from_samples(EurocReader(dataset, t0_ns=reader.t0_ns, on_error="skip").imu())
+    require_overlap(imu.t, gps.t, f"{reader.root / 'imu0' / 'data.csv'}", "the GPS fixes")
     result = GpsImuFuser(imu, gps, ImuNoise.from_yaml(reader.sensor_yaml("imu0")), options).run()
     return FusionResult("gps_imu", result.causal, result.smoothed, [], {**_gps_report_dict(report), **result.stats})
 
@@ -65,6 +67,7 @@ def fuse_pose_graph(dataset: str | Path, vio: VioTrack, robust: bool = True,
     """`gps_vo_imu` (robust=True) or `gps_vo_imu_naive` over a VIO track of the dataset."""
     reader = EurocReader(dataset)
     gps, report = load_gps(reader)
+    require_overlap(vio.t, gps.t, vio.source, "the GPS fixes")
     options = (options or PoseGraphOptions()).model_copy(update={"robust": robust})
     result = GpsVioGraph(vio, gps, options).run()
     mode = "gps_vo_imu" if robust else "gps_vo_imu_naive"

@@ -33,6 +33,7 @@ class VioTrack:
     t: np.ndarray
     poses: list[gtsam.Pose3]
     cov: np.ndarray
+    source: str = "the VIO track"  #: where the track came from, for error messages
 
     def __len__(self) -> int:
         return len(self.t)
@@ -82,7 +83,7 @@ class VioTrack:
                 j = index.get(int(round(tk * 1e9)))
                 if j is not None:
                     cov[k] = c[j]
-        return cls._checked(traj.t, poses, cov, str(path))
+        return cls._checked(traj.t, poses, cov, f"--vio {path}")
 
     @classmethod
     def _checked(cls, t: np.ndarray, poses: list[gtsam.Pose3], cov: np.ndarray, source: str) -> VioTrack:
@@ -94,7 +95,7 @@ class VioTrack:
                 raise FusionError(f"{source}: VIO timestamps go backwards")
             t, cov = t[keep], cov[keep]
             poses = [p for p, k in zip(poses, keep, strict=True) if k]
-        return cls(t, poses, cov)
+        return cls(t, poses, cov, source)
 
     def bracket(self, t: float, max_gap_s: float) -> tuple[int, float] | None:
         """(k, α) with t = t_k + α (t_{k+1} − t_k), both neighbours within max_gap_s; None if unmatched."""

@@ -8,6 +8,7 @@ altitude. Colours are display-space sRGB; lighting is baked separately into vert
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
 from collections.abc import Callable
@@ -16,7 +17,21 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from skytwin.core.errors import SceneError
+
 TEXTURE_VERSION = 4  # bump when a generator changes, so caches rebuild
+
+
+class UnknownTextureError(SceneError, KeyError):
+    """A texture name that is not in TEXTURE_SPECS (a KeyError too, for callers that caught that)."""
+
+    def __str__(self) -> str:  # KeyError's repr-quoting would wrap the one-line message in quotes
+        return str(self.args[0]) if self.args else ""
+
+
+class TextureCacheError(SceneError, OSError):
+    """The texture cache folder cannot be written."""
+
 
 #: name → (pixels, metres covered by one tile along u and v)
 TEXTURE_SPECS: dict[str, tuple[tuple[int, int], tuple[float, float]]] = {
@@ -295,7 +310,7 @@ def _generator_digest(name: str) -> str:
 def load_texture(name: str, seed: int, use_cache: bool = True) -> np.ndarray:
     """Texture `name` for `seed`, from the on-disk cache when present (written atomically)."""
     if name not in TEXTURE_SPECS:
-        raise KeyError(f"unknown texture {name!r}; known: {sorted(TEXTURE_SPECS)}")
+        raise UnknownTextureError(f"texture {name!r} (asked of load_texture): unknown; known: {sorted(TEXTURE_SPECS)}")
     path = cache_dir() / "textures" / f"v{TEXTURE_VERSION}-{_generator_digest(name)}" / f"{name}_{seed}.png"
     if use_cache and path.exists():
         bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
@@ -303,8 +318,13 @@ def load_texture(name: str, seed: int, use_cache: bool = True) -> np.ndarray:
             return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     image = generate_texture(name, seed)
     if use_cache:
-        path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp.png")
-        cv2.imwrite(str(tmp), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-        os.replace(tmp, path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if not cv2.imwrite(str(tmp), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
+                raise OSError(errno.EIO, "cv2.imwrite failed")
+            os.replace(tmp, path)
+        except OSError as error:
+            raise TextureCacheError(f"texture cache {path.parent} (from $SKYTWIN_CACHE or ~/.cache/skytwin): "
+                                    f"cannot write ({error.strerror or error})") from None
     return image

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from skytwin.core.errors import LinkError
 from skytwin.twin_link.counters import LinkCounters
 from skytwin.twin_link.framing import FrameParser
+from skytwin.twin_link.link_health import SignatureWatch
 from skytwin.twin_link.mav import IFLAG_SIGNED, mavlink
 from skytwin.twin_link.signing import SignatureVerifier, Verdict, signing_timestamp_now
 from skytwin.twin_link.transport import Transport, open_transport
@@ -69,6 +70,7 @@ class MavEndpoint:
             self._tx.signing.timestamp = signing_timestamp_now()
         self.system_id = system_id
         self.component_id = component_id
+        self.signature_watch = SignatureWatch(f"{source} {url}")
 
     # -- lifecycle -------------------------------------------------------------------------------
     def open(self) -> MavEndpoint:
@@ -143,6 +145,8 @@ class MavEndpoint:
             counters.accepted += 1
             self.transport.set_peer(address)
             out.append(msg)
+        if counters.bad_signature:
+            self.signature_watch.check(counters, time.monotonic())
         return out
 
     def state_size(self) -> dict[str, int]:

@@ -21,6 +21,8 @@ log = logging.getLogger(__name__)
 KEY_ENV = "SKYTWIN_LINK_KEY"
 KEY_BYTES = 32
 _HEX64 = re.compile(r"^[0-9a-fA-F]{64}$")
+#: a 32-byte file of only hex digits and whitespace is text, not 32 raw bytes
+_HEX_OR_SPACE = re.compile(rb"^[0-9a-fA-F\s]+$")
 
 
 def default_key_path() -> Path:
@@ -29,8 +31,14 @@ def default_key_path() -> Path:
 
 
 def parse_key(data: bytes, source: str) -> bytes:
-    """32 raw bytes, or 64 hex digits (surrounding whitespace allowed), from `source` (named in errors)."""
+    """32 raw bytes, or 64 hex digits (surrounding whitespace allowed), from `source` (named in errors).
+
+    32 bytes that are all hex digits and whitespace are refused as a truncated hex key: random raw bytes
+    are never all hex text (odds below 1e-30).
+    """
     if len(data) == KEY_BYTES:
+        if _HEX_OR_SPACE.match(data):  # 31 hex digits + a newline is 32 bytes, but a cut-off hex key
+            raise LinkError(f"{source}: a truncated hex key ({len(data.strip())} hex digits; a hex key has 64)")
         return bytes(data)
     text = data.strip()
     if _HEX64.match(text.decode("ascii", errors="replace")):

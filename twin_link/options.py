@@ -31,6 +31,8 @@ class VehicleLinkOptions(StrictModel):
     lockstep: bool = False
     #: lock-step deadlock guard [s, wall clock]: a LinkError, never a silent skip
     lockstep_guard_s: float = Field(10.0, gt=0)
+    #: raise LinkError when the twin has not answered for this long [s, wall clock]; None = never
+    answer_timeout_s: float | None = Field(None, gt=0)
     max_predictions: int = Field(100_000, ge=1)  #: predictions kept in memory (oldest dropped)
 
 

@@ -26,6 +26,13 @@ from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
 
+from skytwin.core.errors import LinkError
+
+
+class SigningKeyError(LinkError, ValueError):
+    """A signing key of the wrong length (a ValueError too, for callers that caught that)."""
+
+
 #: 2015-01-01 00:00:00 UTC as a Unix time [s], the MAVLink signing epoch
 SIGNING_EPOCH_UNIX_S = 1420070400
 #: a new stream may start at most this far behind our own timestamp [10 µs] (one minute, per spec)
@@ -75,9 +82,9 @@ class _Stream:
 class SignatureVerifier:
     """Checks signed MAVLink 2 frames against one shared secret key."""
 
-    def __init__(self, key: bytes, now: int | None = None) -> None:
+    def __init__(self, key: bytes, now: int | None = None, source: str = "the signing key") -> None:
         if len(key) != 32:
-            raise ValueError(f"signing key must be 32 bytes, got {len(key)}")
+            raise SigningKeyError(f"{source}: must be 32 bytes, got {len(key)}")
         self._key = bytes(key)
         self.timestamp = signing_timestamp_now() if now is None else now  #: our own clock [10 µs]
         self.streams: dict[tuple[int, int, int], _Stream] = {}

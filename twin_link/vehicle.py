@@ -29,6 +29,7 @@ from skytwin.core.errors import LinkError
 from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
 from skytwin.twin_link import codec
 from skytwin.twin_link.endpoint import MavEndpoint, PeerId
+from skytwin.twin_link.link_health import AnswerWatch
 from skytwin.twin_link.mav import COMP_AUTOPILOT, mavlink
 from skytwin.twin_link.options import VehicleLinkOptions
 from skytwin.twin_link.timesync import SimClock, TimeSync
@@ -85,6 +86,7 @@ class VehicleLink:
         self._next_timesync = 0.0
         self._answered_usec: int | None = None
         self.sent_estimates = 0
+        self.answer_watch = AnswerWatch(f"vehicle --connect {options.url}", options.answer_timeout_s)
 
     def __enter__(self) -> VehicleLink:
         self.endpoint.open()
@@ -159,6 +161,8 @@ class VehicleLink:
 
     def pump(self, timeout_s: float = 0.0) -> int:
         msgs = self.endpoint.poll(timeout_s)
+        self.answer_watch.tick(time.monotonic(), self.sent_estimates, self.endpoint.counters.accepted,
+                               self.endpoint.counters)
         for msg in msgs:
             try:
                 self.handle(msg)

@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from skytwin.core.checks import check_pose
-from skytwin.core.config import StrictModel, validate
+from skytwin.core.config import StrictModel, validate, validate_merged
 from skytwin.core.errors import CheckError, ConfigError
 
 #: Standard gravity [m/s²] (ISO 80000-3), what our simulator's IMU uses.
@@ -142,10 +142,11 @@ class VioConfig(StrictModel):
         return validate(cls, data, source)
 
     @classmethod
-    def from_euroc(cls, reader, **overrides: Any) -> VioConfig:
+    def from_euroc(cls, reader, overrides_source: str | None = None, **overrides: Any) -> VioConfig:
         """Camera mount and IMU noise from a dataset (`skytwin.io.euroc.EurocReader`), other options default.
 
-        The body frame is the IMU frame: a non-identity imu0 `T_BS` is refused.
+        The body frame is the IMU frame: a non-identity imu0 `T_BS` is refused. Errors at keys the
+        `overrides` gave name `overrides_source` (e.g. the `--config` file) when it is given.
         """
         T_imu = np.asarray(reader.T_BS("imu0"), dtype=float)
         if not np.allclose(T_imu, np.eye(4), atol=1e-9):
@@ -163,4 +164,7 @@ class VioConfig(StrictModel):
                 data[key] = {**data[key], **value}
             else:
                 data[key] = value
-        return validate(cls, data, f"{reader.root} (imu0/cam0 sensor.yaml)")
+        source = f"{reader.root} (imu0/cam0 sensor.yaml)"
+        if overrides_source is not None:
+            return validate_merged(cls, data, overrides, source, overrides_source)
+        return validate(cls, data, source)

@@ -24,16 +24,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from skytwin.core.errors import LinkError
+    from skytwin.core.config import validate_flags
     from skytwin.twin_link.bridge import AutopilotBridge
     from skytwin.twin_link.keys import read_key_file
     from skytwin.twin_link.options import BridgeOptions
     from skytwin.twin_link.trajectory import read_tum_estimates
 
-    try:
-        options = BridgeOptions(url=args.autopilot, shadow=args.shadow, rate_hz=args.rate, system_id=args.system_id)
-    except ValueError as error:
-        raise LinkError(f"bridge options: {error}") from None
+    options = validate_flags(BridgeOptions, {"url": args.autopilot, "shadow": args.shadow, "rate_hz": args.rate,
+                                             "system_id": args.system_id},
+                             {"url": "--autopilot", "shadow": "--shadow", "rate_hz": "--rate",
+                              "system_id": "--system-id"})
     key = read_key_file(args.key) if args.key else None
     estimates = read_tum_estimates(args.trajectory)
     with AutopilotBridge(options, key) as bridge:

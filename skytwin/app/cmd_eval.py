@@ -16,18 +16,29 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("trajectories", nargs="+", metavar="TRAJ", help="TUM trajectory files")
     parser.add_argument("--out", required=True, metavar="FILE", help="metrics.json to write")
     parser.add_argument("--plot", metavar="DIR", help="also write plots into DIR")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="score a trajectory even when it or the truth is covered less than 90 %% "
+                        "(the coverage is in metrics.json and the output flags it)")
     parser.set_defaults(func=run)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import logging
     from pathlib import Path
 
     from skytwin.core.errors import EvalError
+    from skytwin.eval.coverage import MIN_COVERAGE, partial_methods
     from skytwin.eval.evaluate import evaluate
+    from skytwin.eval.plot_dir import prepare_plot_dir
 
-    document, results = evaluate(args.dataset, args.trajectories)
+    plot_dir = prepare_plot_dir(args.plot) if args.plot else None  # before anything is written
+    document, results = evaluate(args.dataset, args.trajectories,
+                                 min_coverage=None if args.allow_partial else MIN_COVERAGE)
+    partial = partial_methods(document["methods"])
+    if partial:
+        document["partial_methods"] = partial
     out = Path(args.out)
     try:
         out.write_text(json.dumps(document, indent=2) + "\n")
@@ -35,11 +46,20 @@ def run(args: argparse.Namespace) -> int:
         raise EvalError(f"{out}: cannot write ({error.strerror})") from None
     for name, m in document["methods"].items():
         print(f"{name}: ATE {m['ate_m']} m (aligned {m['ate_aligned_m']} m), RPE 1 m {m['rpe_1m']}, "
-              f"10 m {m['rpe_10m']}, NEES {m['nees_mean']}")
-    if args.plot:
+              f"10 m {m['rpe_10m']}, NEES {m['nees_mean']}, {m['poses_matched']} poses matched "
+              f"({m['trajectory_coverage']:.0%} of the file, {m['truth_coverage']:.0%} of the truth)"
+              + (" PARTIAL" if name in partial else ""))
+    if partial:
+        logging.getLogger("skytwin.eval").warning("partial scores (coverage below %.0f %%): %s", 100 * MIN_COVERAGE,
+                                                  ", ".join(partial))
+    if plot_dir is not None:
         from skytwin.eval.plots import plot_results
 
         windows = [(f[0], f[1]) for f in document["scenario"]["faults"]]
-        for path in plot_results(results, windows, args.plot):
+        try:
+            paths = plot_results(results, windows, plot_dir)
+        except OSError as error:
+            raise EvalError(f"--plot {plot_dir}: cannot write the plots ({error.strerror or error})") from None
+        for path in paths:
             print(f"plot: {path}")
     return 0

@@ -21,14 +21,20 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true", help="replace an existing --out")
     parser.add_argument("--no-camera", action="store_true", help="skip RGB-D rendering (IMU/GPS/mag/baro only)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--strict", action="store_true", help="refuse (instead of warning about) GPS fault or "
+                        "outage windows outside the flight and a --duration longer than the mission")
     parser.set_defaults(func=run)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     from skytwin.app.generate import generate
+    from skytwin.core.mission_checks import check_mission
+    from skytwin.core.scenario import load_scenario
 
-    result = generate(args.scenario, args.out, duration_s=args.duration, seed=args.seed, force=args.force,
+    scenario = load_scenario(args.scenario)
+    check_mission(scenario, args.duration, f"scenario {args.scenario!r}", strict=args.strict)
+    result = generate(scenario, args.out, duration_s=args.duration, seed=args.seed, force=args.force,
                       progress=not args.no_progress, camera=False if args.no_camera else None)
     print(result.summary())
     return 0

@@ -29,6 +29,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--realtime", action="store_true", help="pace the flight (every online estimator and the "
                         "link) at sensor rate")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--strict", action="store_true", help="refuse (instead of warning about) GPS fault or "
+                        "outage windows outside the flight and a --duration longer than the mission")
     parser.set_defaults(func=run)
     return parser
 
@@ -37,7 +39,16 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from skytwin.app.run import RunOptions, run, summary_table
+    from skytwin.core.mission_checks import check_mission
+    from skytwin.core.scenario import load_scenario
 
+    scenario = load_scenario(args.scenario)
+    source = f"scenario {args.scenario!r}"
+    if args.strict:
+        check_mission(scenario, args.duration, source, strict=True)
+    else:  # `run` itself warns about, and clamps, an over-long --duration
+        flown = None if args.duration is None else min(args.duration, scenario.duration_s)
+        check_mission(scenario, flown, source)
     result = run(RunOptions(scenario=args.scenario, out=Path(args.out), duration_s=args.duration, seed=args.seed,
                             realtime=args.realtime, progress=not args.no_progress,
                             measurement=args.measurement))

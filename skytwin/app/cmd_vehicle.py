@@ -47,6 +47,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "answer to each estimate (deterministic, offline)")
     p.add_argument("--no-imu", action="store_true", help="do not send HIGHRES_IMU")
     p.add_argument("--predictions-out", metavar="FILE", help="write the twin's predictions as TUM")
+    p.add_argument("--answer-timeout", type=float, default=5.0, metavar="S",
+                   help="with --predictions-out: fail (exit 2) when the twin has not answered for S seconds "
+                   "(default 5)")
     add_link_arguments(p)
     p.set_defaults(func=run)
     return p
@@ -61,12 +64,15 @@ def run(args: argparse.Namespace) -> int:
 
     if args.speed <= 0:
         raise LinkError(f"--speed {args.speed}: must be > 0")
+    if not args.answer_timeout > 0:
+        raise LinkError(f"--answer-timeout {args.answer_timeout}: must be > 0 seconds")
     inputs = load_replay(args.dataset, args.trajectory)
     origin = parse_origin(args.origin) or inputs.origin
     key = resolve_key(args.key, args.no_signing)
     try:
         options = VehicleLinkOptions(url=args.connect, system_id=args.system_id, component_id=args.component_id,
-                                     origin=origin, lockstep=args.lockstep)
+                                     origin=origin, lockstep=args.lockstep,
+                                     answer_timeout_s=args.answer_timeout if args.predictions_out else None)
     except ValueError as error:
         raise LinkError(f"vehicle options: {error}") from None
     stream = merge_streams(inputs.estimates, inputs.setpoints, [] if args.no_imu else inputs.imu)

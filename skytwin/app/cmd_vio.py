@@ -27,15 +27,20 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from skytwin.core.config import load_yaml
+    from skytwin.core.errors import ConfigError
     from skytwin.core.measurements import PoseEstimate
     from skytwin.io.euroc import EurocReader
     from skytwin.io.trajectory import write_tum_estimates
     from skytwin.vio.options import VioConfig
     from skytwin.vio.runner import run_dataset
 
-    overrides = dict(load_yaml(args.config) or {}) if args.config else {}
+    overrides = load_yaml(args.config) or {} if args.config else {}
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"--config {args.config}: expected a YAML mapping, got {type(overrides).__name__}")
+    overrides = {str(k): v for k, v in overrides.items()}
     overrides["mode"] = args.mode
-    config = VioConfig.from_euroc(EurocReader(args.dataset), **overrides)
+    config = VioConfig.from_euroc(EurocReader(args.dataset),
+                                  overrides_source=f"--config {args.config}" if args.config else None, **overrides)
     result = run_dataset(args.dataset, config=config, progress=not args.no_progress)
     write_tum_estimates(args.out, result.estimates)
     if args.smoothed_out:

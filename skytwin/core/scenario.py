@@ -306,6 +306,22 @@ class Scenario(StrictModel):
     #: fields, over the closed loop's defaults); checked by `skytwin run` before it flies
     twin_ekf: dict[str, Any] = Field(default_factory=dict)
 
+    @field_validator("twin_ekf")
+    @classmethod
+    def _twin_ekf_fields(cls, value: dict[str, Any]) -> dict[str, Any]:
+        """The same TwinEkfOptions check for every verb (generate, run, batch), not only where the EKF runs."""
+        from pydantic import ValidationError
+
+        from skytwin.fusion.twin_ekf import TwinEkfOptions
+
+        try:
+            TwinEkfOptions.model_validate(value)
+        except ValidationError as error:
+            problems = "; ".join(f"{'.'.join(str(p) for p in item['loc'])}: {item['msg']} (got {item.get('input')!r})"
+                                 for item in error.errors())
+            raise ValueError(problems) from None
+        return value
+
     def rng(self, stream: str) -> np.random.Generator:
         """The Generator of one named stream, seeded from this scenario's seed."""
         return stream_rng(self.seed, stream)

@@ -8,7 +8,8 @@ Per trajectory (method name = file stem, e.g. `gps_vo_imu.txt` → `gps_vo_imu`)
 - `nees_mean`: mean position NEES (3 dof) from the `.cov.csv` beside the trajectory, on the same
   error as `ate_m` (the aligned one's covariance rotated by the alignment); None without a cov file;
 - `fault_windows`: max and RMSE of the `ate_m` error inside `gps0/faults.csv` windows (None if none);
-- `outside_faults_rmse_m`: its RMSE outside them.
+- `outside_faults_rmse_m`: its RMSE outside them;
+- `poses_matched`, `trajectory_coverage`, `truth_coverage`: what the scores rest on (skytwin.eval.coverage).
 Everything except `timing` is deterministic.
 """
 
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from skytwin.core.errors import DatasetError, EvalError, SkytwinError
+from skytwin.eval.coverage import coverage, require_coverage
 from skytwin.eval.metrics import (
     associate,
     nees,
@@ -115,6 +117,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         "fault_windows": ({"max_m": _finite_or_none(norms[inside].max()),
                            "rmse_m": _finite_or_none(rmse(norms[inside]))} if inside.any() else None),
         "outside_faults_rmse_m": _finite_or_none(rmse(norms[~inside])) if (~inside).any() else None,
+        **coverage(traj.t, t, truth.t),
     }
     return MethodResult(name, metrics, t, err, sigma, aligned)
 
@@ -136,8 +139,13 @@ def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
     return info
 
 
-def evaluate(dataset: str | Path, trajectories: list[str | Path]) -> tuple[dict[str, Any], list[MethodResult]]:
-    """Score each trajectory against the dataset's truth; returns (metrics.json dict, per-method series)."""
+def evaluate(dataset: str | Path, trajectories: list[str | Path], min_coverage: float | None = None
+             ) -> tuple[dict[str, Any], list[MethodResult]]:
+    """Score each trajectory against the dataset's truth; returns (metrics.json dict, per-method series).
+
+    `min_coverage` (a fraction): an EvalError for a trajectory whose poses or truth span are covered less;
+    None scores whatever matches (the coverage is recorded in each method's metrics either way).
+    """
     start = time.perf_counter()
     reader = TruthReader(dataset)
     try:
@@ -149,6 +157,8 @@ def evaluate(dataset: str | Path, trajectories: list[str | Path]) -> tuple[dict[
     results: list[MethodResult] = []
     for path in trajectories:
         result = score_trajectory(path, truth, windows)
+        if min_coverage is not None:
+            require_coverage(path, result.metrics, f"{reader.root}/mav0/state_groundtruth_estimate0", min_coverage)
         if any(r.name == result.name for r in results):
             raise EvalError(f"two trajectories are named {result.name!r}; method names come from file stems")
         results.append(result)

@@ -35,6 +35,8 @@ from skytwin.core.measurements import (
     Setpoint,
 )
 from skytwin.io.csvio import ParseReport, iter_rows, parse_numeric_rows
+from skytwin.io.rowcheck import checked_rows
+from skytwin.io.sensor_defaults import warn_missing_sensor_yaml
 from skytwin.io.sensor_yaml import read_yaml, transform_from_yaml
 
 SENSORS = ("cam0", "depth0", "imu0", "gps0", "mag0", "baro0", "setpoint0", "actuator0")
@@ -88,7 +90,11 @@ class EurocReader:
             raise DatasetError("EurocReader never opens ground truth; use skytwin.io.truth.TruthReader")
         if sensor not in self._yaml_cache:
             path = self.root / sensor / "sensor.yaml"
-            self._yaml_cache[sensor] = read_yaml(path) if path.is_file() else {}
+            if path.is_file():
+                self._yaml_cache[sensor] = read_yaml(path)
+            else:
+                warn_missing_sensor_yaml(path, sensor, (self.root / sensor / "data.csv").is_file())
+                self._yaml_cache[sensor] = {}
         return self._yaml_cache[sensor]
 
     def _first_ns(self, sensor: str) -> int | None:
@@ -167,7 +173,8 @@ class EurocReader:
         path = self.root / sensor / "data.csv"
         if not path.is_file():
             raise DatasetError(f"{self.root}: has no {sensor}/data.csv")
-        yield from parse_numeric_rows(path, columns, int_columns, on_error=self.on_error, report=self.report)
+        yield from checked_rows(path, parse_numeric_rows(path, columns, int_columns, on_error=self.on_error,
+                                                         report=self.report), self.report)
 
     def _checked(self, sensor: str, number: int, make):
         try:
@@ -228,21 +235,23 @@ class EurocReader:
         path = self.root / sensor / "data.csv"
         if not path.is_file():
             return []
-        out = []
-        for number, parts in iter_rows(path):
-            if len(parts) < 2:
-                if self.on_error == "skip":
-                    self.report.skipped.append((str(path), number, "expected timestamp,filename"))
-                    continue
-                raise DatasetError(f"{path}:{number}: expected '#timestamp [ns],filename', got {','.join(parts)!r}")
-            try:
-                out.append((int(parts[0]), parts[1]))
-            except ValueError:
-                if self.on_error == "skip":
-                    self.report.skipped.append((str(path), number, f"bad timestamp {parts[0]!r}"))
-                    continue
-                raise DatasetError(f"{path}:{number}: cannot parse timestamp {parts[0]!r}") from None
-        return out
+        def parsed() -> Iterator[tuple[int, list]]:
+            for number, parts in iter_rows(path):
+                if len(parts) < 2:
+                    if self.on_error == "skip":
+                        self.report.skipped.append((str(path), number, "expected timestamp,filename"))
+                        continue
+                    raise DatasetError(f"{path}:{number}: expected '#timestamp [ns],filename', "
+                                       f"got {','.join(parts)!r}")
+                try:
+                    yield number, [int(parts[0]), parts[1]]
+                except ValueError:
+                    if self.on_error == "skip":
+                        self.report.skipped.append((str(path), number, f"bad timestamp {parts[0]!r}"))
+                        continue
+                    raise DatasetError(f"{path}:{number}: cannot parse timestamp {parts[0]!r}") from None
+
+        return [(v[0], v[1]) for _number, v in checked_rows(path, parsed(), self.report)]
 
     def _read_image(self, sensor: str, name: str) -> np.ndarray:
         path = self.root / sensor / "data" / name
