@@ -47,15 +47,18 @@ class ImuNoise:
     accelerometer_random_walk: float = 2e-5
 
     @classmethod
-    def from_yaml(cls, data: dict) -> ImuNoise:
+    def from_yaml(cls, data: dict, source: str = "imu0/sensor.yaml") -> ImuNoise:
         fields = {}
         for name in ("gyroscope_noise_density", "gyroscope_random_walk", "accelerometer_noise_density",
                      "accelerometer_random_walk"):
             if name in data:
                 try:
-                    fields[name] = max(float(data[name]), 1e-9)
+                    value = float(data[name])
                 except (TypeError, ValueError):
-                    raise FusionError(f"imu0/sensor.yaml: {name} is not a number ({data[name]!r})") from None
+                    raise FusionError(f"{source}: {name} is not a number ({data[name]!r})") from None
+                if not np.isfinite(value):
+                    raise FusionError(f"{source}: {name} is not finite ({data[name]!r})")
+                fields[name] = max(value, 1e-9)
         return cls(**fields)
 
 

@@ -58,7 +58,8 @@ def fuse_gps_imu(dataset: str | Path, options: GpsImuOptions | None = None) -> F
     gps, report = load_gps(reader)
     imu = ImuArrays.from_samples(EurocReader(dataset, t0_ns=reader.t0_ns, on_error="skip").imu())
     require_overlap(imu.t, gps.t, f"{reader.root / 'imu0' / 'data.csv'}", "the GPS fixes")
-    result = GpsImuFuser(imu, gps, ImuNoise.from_yaml(reader.sensor_yaml("imu0")), options).run()
+    noise = ImuNoise.from_yaml(reader.sensor_yaml("imu0"), str(reader.root / "imu0" / "sensor.yaml"))
+    result = GpsImuFuser(imu, gps, noise, options).run()
     return FusionResult("gps_imu", result.causal, result.smoothed, [], {**_gps_report_dict(report), **result.stats})
 
 

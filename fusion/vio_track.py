@@ -16,6 +16,7 @@ import numpy as np
 
 from skytwin.core.errors import DatasetError, FusionError
 from skytwin.core.measurements import PoseEstimate
+from skytwin.io.rowcheck import ordered_times
 from skytwin.io.trajectory import covariance_path, read_covariance_csv, read_tum
 
 
@@ -76,6 +77,7 @@ class VioTrack:
         if cov_file.is_file():
             try:
                 t_cov, c = read_covariance_csv(cov_file)
+                ordered_times(t_cov, str(cov_file))  # one rule for every table: time never goes backwards
             except DatasetError as error:
                 raise FusionError(f"--vio {cov_file}: {error}") from None
             index = {int(round(tc * 1e9)): k for k, tc in enumerate(t_cov)}
@@ -89,12 +91,13 @@ class VioTrack:
     def _checked(cls, t: np.ndarray, poses: list[gtsam.Pose3], cov: np.ndarray, source: str) -> VioTrack:
         if len(t) < 2:
             raise FusionError(f"{source}: a VIO trajectory needs at least 2 poses, got {len(t)}")
-        keep = np.concatenate([[True], np.diff(t) > 0])
-        if not keep.all():
-            if not (np.diff(t) >= 0).all():
-                raise FusionError(f"{source}: VIO timestamps go backwards")
-            t, cov = t[keep], cov[keep]
-            poses = [p for p, k in zip(poses, keep, strict=True) if k]
+        try:
+            index = ordered_times(t, source)  # duplicates dropped with a count; backwards refused
+        except DatasetError as error:
+            raise FusionError(str(error)) from None
+        if len(index) < len(t):
+            t, cov = t[index], cov[index]
+            poses = [poses[k] for k in index]
         return cls(t, poses, cov, source)
 
     def bracket(self, t: float, max_gap_s: float) -> tuple[int, float] | None:

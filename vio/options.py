@@ -157,7 +157,10 @@ class VioConfig(StrictModel):
         for key in ("gyroscope_noise_density", "accelerometer_noise_density", "gyroscope_random_walk",
                     "accelerometer_random_walk", "rate_hz"):
             if key in y:
-                imu[key] = float(y[key])
+                try:
+                    imu[key] = float(y[key])
+                except (TypeError, ValueError):
+                    raise ConfigError(f"{reader.root}/imu0/sensor.yaml: {key} {y[key]!r} is not a number") from None
         data: dict[str, Any] = {"T_body_camera": reader.T_BS("cam0").tolist(), "imu": imu}
         for key, value in overrides.items():
             if isinstance(value, dict) and isinstance(data.get(key), dict):

@@ -20,12 +20,13 @@ class StrictModel(BaseModel):
 
 
 def format_validation_error(error: ValidationError, source: str) -> str:
-    lines = [f"{source}: invalid configuration"]
+    """One line: the source, then each bad field path, pydantic's reason and the value given."""
+    parts = []
     for item in error.errors():
         path = ".".join(str(p) for p in item["loc"]) or "<root>"
         value = item.get("input")
-        lines.append(f"  {path}: {item['msg']} (got {value!r})")
-    return "\n".join(lines)
+        parts.append(f"{path}: {item['msg']} (got {value!r})")
+    return f"{source}: invalid configuration: " + "; ".join(parts)
 
 
 def validate(model: type[ModelT], data: Any, source: str) -> ModelT:
@@ -34,6 +35,13 @@ def validate(model: type[ModelT], data: Any, source: str) -> ModelT:
         return model.model_validate(data)
     except ValidationError as error:
         raise ConfigError(format_validation_error(error, source)) from None
+
+
+def yaml_error_text(error: yaml.YAMLError) -> str:
+    """PyYAML's several-line message as one line: the problem and where (line:column, 1-based)."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else problem
 
 
 def load_yaml(path: str | Path) -> Any:
@@ -49,7 +57,7 @@ def load_yaml(path: str | Path) -> Any:
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML: {error}") from None
+        raise ConfigError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
 
 
 def _given(data: Any, loc: tuple) -> bool:

@@ -33,7 +33,8 @@ from skytwin.eval.metrics import (
     umeyama_se3,
     window_mask,
 )
-from skytwin.io.trajectory import covariance_path, read_covariance_csv, read_tum
+from skytwin.io.rowcheck import ordered_times
+from skytwin.io.trajectory import Trajectory, covariance_path, read_covariance_csv, read_tum
 from skytwin.io.truth import TruthReader
 
 NEES_DOF = 3
@@ -67,8 +68,11 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
     name = name or path.stem
     try:
         traj = read_tum(path)
+        keep = ordered_times(traj.t, str(path))
     except DatasetError as error:
         raise EvalError(f"{path}: {error}") from None
+    if len(keep) < len(traj.t):
+        traj = Trajectory(traj.t[keep], traj.position_world[keep], traj.quat_wxyz[keep])
     if len(traj.t) < 3:
         raise EvalError(f"{path}: needs at least 3 poses, has {len(traj.t)}")
     assoc = associate(traj.t, truth.t, MAX_DIFF_S)
@@ -93,8 +97,10 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
     if cov_file.is_file():
         try:
             t_cov, cov = read_covariance_csv(cov_file)
+            keep_cov = ordered_times(t_cov, str(cov_file))
         except DatasetError as error:
             raise EvalError(f"{cov_file}: {error}") from None
+        t_cov, cov = t_cov[keep_cov], cov[keep_cov]
         ca = associate(t, t_cov, 1e-6) if len(t_cov) else None
         if ca is not None and len(ca.i_est) == len(t):
             c3 = cov[ca.i_ref][:, :3, :3]

@@ -36,7 +36,7 @@ from skytwin.core.measurements import (
 )
 from skytwin.io.csvio import ParseReport, iter_rows, parse_numeric_rows
 from skytwin.io.rowcheck import checked_rows
-from skytwin.io.sensor_defaults import warn_missing_sensor_yaml
+from skytwin.io.sensor_defaults import warn_missing_keys, warn_missing_sensor_yaml
 from skytwin.io.sensor_yaml import read_yaml, transform_from_yaml
 
 SENSORS = ("cam0", "depth0", "imu0", "gps0", "mag0", "baro0", "setpoint0", "actuator0")
@@ -92,6 +92,7 @@ class EurocReader:
             path = self.root / sensor / "sensor.yaml"
             if path.is_file():
                 self._yaml_cache[sensor] = read_yaml(path)
+                warn_missing_keys(path, sensor, self._yaml_cache[sensor])
             else:
                 warn_missing_sensor_yaml(path, sensor, (self.root / sensor / "data.csv").is_file())
                 self._yaml_cache[sensor] = {}
@@ -145,12 +146,12 @@ class EurocReader:
 
     def rate_hz(self, sensor: str) -> float | None:
         value = self.sensor_yaml(sensor).get("rate_hz")
-        return None if value is None else float(value)
+        return None if value is None else self._number(sensor, "rate_hz", value, positive=True)
 
     @property
     def depth_scale(self) -> float:
         """depth0's units per metre (1000 if not stated, the RealSense convention)."""
-        return float(self.sensor_yaml("depth0").get("depth_scale", 1000.0))
+        return self._number("depth0", "depth_scale", self.sensor_yaml("depth0").get("depth_scale", 1000.0), True)
 
     @property
     def origin(self) -> dict[str, float] | None:
@@ -159,14 +160,31 @@ class EurocReader:
         if value is None:
             return None
         try:
-            return {k: float(value[k]) for k in ("latitude", "longitude", "altitude")}
+            out = {k: float(value[k]) for k in ("latitude", "longitude", "altitude")}
         except (KeyError, TypeError, ValueError) as error:
             raise DatasetError(f"{self.root / 'gps0' / 'sensor.yaml'}: malformed origin ({error})") from None
+        if not (np.isfinite(list(out.values())).all() and -90 <= out["latitude"] <= 90
+                and -180 <= out["longitude"] <= 180):
+            raise DatasetError(f"{self.root / 'gps0' / 'sensor.yaml'}: implausible origin {out}")
+        return out
 
     @property
     def gps_latency_s(self) -> float:
         """gps0's delivery latency [s] after a fix's time of validity (0 if not stated)."""
-        return float(self.sensor_yaml("gps0").get("latency_s", 0.0)) if self.has("gps0") else 0.0
+        if not self.has("gps0"):
+            return 0.0
+        return self._number("gps0", "latency_s", self.sensor_yaml("gps0").get("latency_s", 0.0))
+
+    def _number(self, sensor: str, key: str, value: Any, positive: bool = False) -> float:
+        """A finite number from a sensor.yaml (> 0 if `positive`); DatasetError naming the file and key."""
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not np.isfinite(number) or number < 0 or (positive and number == 0):
+            raise DatasetError(f"{self.root / sensor / 'sensor.yaml'}: {key} {value!r} is not a "
+                               f"{'positive' if positive else 'non-negative'} finite number")
+        return number
 
     # -- streams ------------------------------------------------------------------------------------
     def _rows(self, sensor: str, columns: int, int_columns=(0,)) -> Iterator[tuple[int, list]]:

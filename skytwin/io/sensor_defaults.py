@@ -20,6 +20,13 @@ DEFAULTS: dict[str, str] = {
     "gps0": "T_BS identity, latency_s 0, ENU origin at the first usable fix",
 }
 
+#: the keys whose absence changes the estimates, with the value then used
+KEY_DEFAULTS: dict[str, dict[str, str]] = {
+    "imu0": {"gyroscope_noise_density": "8.73e-5", "gyroscope_random_walk": "2e-6",
+             "accelerometer_noise_density": "2.35e-3", "accelerometer_random_walk": "2e-5"},
+    "gps0": {"latency_s": "0", "origin": "the first usable fix"},
+}
+
 _warned: set[str] = set()
 
 
@@ -34,3 +41,14 @@ def warn_missing_sensor_yaml(path: Path, sensor: str, has_data: bool) -> bool:
     _warned.add(key)
     log.warning("%s is missing; using defaults: %s", path, DEFAULTS[sensor])
     return True
+
+
+def warn_missing_keys(path: Path, sensor: str, data: dict) -> list[str]:
+    """Warn once per file when a present sensor.yaml lacks keys in KEY_DEFAULTS; the keys missing."""
+    missing = [key for key in KEY_DEFAULTS.get(sensor, {}) if key not in data]
+    key = f"{Path(path).absolute()}#keys"
+    if missing and key not in _warned:
+        _warned.add(key)
+        log.warning("%s has no %s; using defaults: %s", path, ", ".join(missing),
+                    ", ".join(f"{k} {KEY_DEFAULTS[sensor][k]}" for k in missing))
+    return missing

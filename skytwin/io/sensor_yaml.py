@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from skytwin.core.config import yaml_error_text
 from skytwin.core.errors import DatasetError
 
 
@@ -69,7 +70,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise DatasetError(f"{path}: not valid YAML: {error}") from None
+        raise DatasetError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a YAML mapping, got {type(data).__name__}")
     return data

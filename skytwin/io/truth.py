@@ -15,6 +15,7 @@ from skytwin.core.config import validate
 from skytwin.core.errors import DatasetError
 from skytwin.core.scenario import GpsFaultConfig
 from skytwin.io.csvio import iter_rows, parse_numeric_rows
+from skytwin.io.rowcheck import checked_rows
 from skytwin.io.sensor_yaml import read_yaml
 
 
@@ -42,7 +43,7 @@ class TruthReader:
 
     def groundtruth(self) -> GroundTruth:
         path = self.root / "mav0" / "state_groundtruth_estimate0" / "data.csv"
-        rows = [v for _n, v in parse_numeric_rows(path, 8)]
+        rows = [v for _n, v in checked_rows(path, parse_numeric_rows(path, 8))]
         if not rows:
             raise DatasetError(f"{path}: no ground-truth rows")
         width = min(len(r) for r in rows)
