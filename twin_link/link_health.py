@@ -24,6 +24,9 @@ BAD_FRAMES_ENOUGH = 3
 
 KEY_HINT = ("the two ends use different signing keys (compare --key / $SKYTWIN_LINK_KEY / "
             "~/.config/skytwin/link.key on both), so nothing sent is accepted")
+#: what the vehicle can say when nothing at all comes back (a twin answers only frames it could verify)
+SILENT_HINT = ("either no twin is listening there or it uses a different signing key (a twin answers only "
+               "frames it can verify; it then logs that it receives only badly signed frames)")
 
 
 @dataclass
@@ -68,10 +71,10 @@ class AnswerWatch:
         waited = now_s - self._since_s
         if not self.warned and counters.accepted == 0 and waited >= WARN_AFTER_S:
             self.warned = True
-            why = KEY_HINT if counters.bad_signature else "is the twin running on the other end?"
+            why = KEY_HINT if counters.bad_signature else SILENT_HINT
             log.warning("%s: no valid frame from the twin in %.1f s (%d badly signed): %s", self.where, waited,
                         counters.bad_signature, why)
         if self.answer_timeout_s is not None and waited > self.answer_timeout_s:
-            why = KEY_HINT if counters.bad_signature else "the twin is not answering"
+            why = KEY_HINT if counters.bad_signature else SILENT_HINT
             raise LinkError(f"{self.where}: no answer from the twin for {self.answer_timeout_s:g} s "
                             f"(--answer-timeout) after {sent} estimates sent; {why}; counters {counters.as_dict()}")
