@@ -121,6 +121,10 @@ def select_fixes(fixes: list[GpsFix], min_fix_type: int = 2) -> tuple[list[GpsFi
     return kept, dropped
 
 
+class GpsUnreadableError(FusionError):
+    """gps0/data.csv is damaged (not a table, time going backwards): an error even where GPS is optional."""
+
+
 def load_gps(reader: EurocReader, min_fix_type: int = 2) -> tuple[GpsTrack, GpsReport]:
     """Read, clean and convert a dataset's gps0 (see the module docstring). Logs one summary line."""
     if not reader.has("gps0"):
@@ -130,7 +134,7 @@ def load_gps(reader: EurocReader, min_fix_type: int = 2) -> tuple[GpsTrack, GpsR
     try:
         fixes = lenient.gps()
     except DatasetError as error:
-        raise FusionError(f"gps0 unreadable: {error}") from None
+        raise GpsUnreadableError(f"gps0 unreadable: {error}") from None
     gps_file = str(lenient.root / "gps0" / "data.csv")
     for path, number, reason in lenient.report.skipped:
         if path == gps_file:

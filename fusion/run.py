@@ -18,7 +18,7 @@ from skytwin.core.errors import FusionError
 from skytwin.core.measurements import PoseEstimate
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
-from skytwin.fusion.gps import GpsReport, GpsTrack, load_gps
+from skytwin.fusion.gps import GpsReport, GpsTrack, GpsUnreadableError, load_gps
 from skytwin.fusion.gps_imu import GpsImuFuser
 from skytwin.fusion.imu import ImuArrays, ImuNoise
 from skytwin.fusion.options import GpsImuOptions, PoseGraphOptions
@@ -88,6 +88,8 @@ def vo_imu_in_enu(dataset: str | Path, vio: VioTrack, options: PoseGraphOptions 
         return FusionResult("vo_imu", estimates, [], [], {"frame": "vio"})
     try:
         gps, report = load_gps(reader)
+    except GpsUnreadableError:
+        raise  # a damaged file is the user's to fix, not a reason to drop the ENU frame quietly
     except FusionError as error:
         log.warning("vo_imu: no ENU frame (%s); written in the VIO frame", error)
         return FusionResult("vo_imu", estimates, [], [], {"frame": "vio"})

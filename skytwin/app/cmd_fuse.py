@@ -47,6 +47,12 @@ def run(args: argparse.Namespace) -> int:
         result = fusion_run.fuse_gps_imu(args.dataset)
     else:
         vio = _vio_track(args)
+        if args.mode != "vo_imu":  # a GPS cut short is named here, not later as "the GPS never moved"
+            from skytwin.fusion.overlap import require_overlap
+
+            gps = fusion_run.gps_track(args.dataset)
+            require_overlap(vio.t, gps.t, vio.source, "the GPS fixes")  # shifted --vio times: the --vio file
+            require_overlap(gps.t, vio.t, str(Path(args.dataset) / "mav0" / "gps0" / "data.csv"), "the VIO track")
         if args.mode == "vo_imu":
             result = fusion_run.vo_imu_in_enu(args.dataset, vio)
         else:

@@ -88,8 +88,8 @@ class ImuConfig(StrictModel):
 class Window(StrictModel):
     """A time window [t_start_s, t_end_s) in scenario time."""
 
-    t_start_s: float = Field(ge=0.0)
-    t_end_s: float
+    t_start_s: float = Field(ge=0.0, allow_inf_nan=False)
+    t_end_s: float = Field(allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _ordered(self) -> Window:
@@ -110,7 +110,7 @@ class GpsFaultConfig(Window):
 
     kind: Literal["ramp", "step"]
     axis: Axis
-    magnitude: float
+    magnitude: float = Field(allow_inf_nan=False)
 
     @field_validator("axis", mode="before")
     @classmethod

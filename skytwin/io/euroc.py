@@ -135,7 +135,10 @@ class EurocReader:
         model = str(data.get("distortion_model", "none")).lower()
         if model not in _DISTORTION_ALIASES:
             raise DatasetError(f"{source}: distortion_model {model!r} is not supported (radial-tangential or none)")
-        coeffs = tuple(float(c) for c in data.get("distortion_coefficients", []) or [])
+        try:
+            coeffs = tuple(float(c) for c in data.get("distortion_coefficients", []) or [])
+        except (TypeError, ValueError) as error:
+            raise DatasetError(f"{source}: distortion_coefficients must be a list of numbers ({error})") from None
         model = _DISTORTION_ALIASES[model]
         if model == "radtan" and not any(coeffs):
             model, coeffs = "none", ()
@@ -275,7 +278,7 @@ class EurocReader:
         path = self.root / sensor / "data" / name
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
-            raise DatasetError(f"{path}: missing or not a readable image")
+            raise DatasetError(f"{path} (listed in {self.root / sensor / 'data.csv'}): missing or not a readable image")
         return image
 
     def frames(self, tolerance_s: float = 0.005) -> Iterator[RgbdFrame]:

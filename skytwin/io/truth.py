@@ -5,6 +5,7 @@ Estimators must not import this (the honesty rules); evaluation and tests do.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,8 @@ from skytwin.core.scenario import GpsFaultConfig
 from skytwin.io.csvio import iter_rows, parse_numeric_rows
 from skytwin.io.rowcheck import checked_rows
 from skytwin.io.sensor_yaml import read_yaml
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -61,8 +64,12 @@ class TruthReader:
         path = self.root / "mav0" / "gps0" / "faults.csv"
         if not path.is_file():
             return []
-        out = []
+        out, seen, duplicates = [], set(), 0
         for number, parts in iter_rows(path):
+            if tuple(parts) in seen:  # the same window twice: dropped with a count, as in every table
+                duplicates += 1
+                continue
+            seen.add(tuple(parts))
             if len(parts) != 5:
                 raise DatasetError(f"{path}:{number}: expected 5 columns t_start,t_end,kind,axis,magnitude")
             try:
@@ -71,6 +78,8 @@ class TruthReader:
             except ValueError as error:
                 raise DatasetError(f"{path}:{number}: {error}") from None
             out.append(validate(GpsFaultConfig, data, f"{path}:{number}"))
+        if duplicates:
+            log.warning("%s: skipped %d rows (0 malformed, %d duplicates)", path, duplicates, duplicates)
         return out
 
     def params(self) -> dict[str, Any]:

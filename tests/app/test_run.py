@@ -88,7 +88,7 @@ def test_fault_flags_and_nis_are_written(run_out) -> None:
 def test_bad_twin_ekf_field_in_the_scenario(tmp_path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nduration_s: 5\ntwin_ekf: {gate_p: 2.0}\n")
-    with pytest.raises(ConfigError, match="twin_ekf.*\n.*gate_p"):
+    with pytest.raises(ConfigError, match="twin_ekf.*gate_p"):
         run(RunOptions(scenario=str(bad), out=tmp_path / "o"))
     assert not (tmp_path / "o").exists() and not (tmp_path / "o.partial").exists()
 
