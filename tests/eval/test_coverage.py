@@ -63,3 +63,14 @@ def test_an_unmakeable_plot_folder_fails_before_metrics_are_written(dataset, tmp
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "--plot" in err and "notes.txt/plots" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "m.json").exists()
+
+
+def test_the_run_report_flags_a_partial_method():
+    from skytwin.app.report import metrics_table
+
+    base = {"ate_m": 1.0, "ate_aligned_m": 1.0, "rpe_1m": None, "rpe_10m": None, "nees_mean": None,
+            "outside_faults_rmse_m": None}
+    table = metrics_table({"methods": {
+        "vo_imu": {**base, "poses_matched": 10, "trajectory_coverage": 0.5, "truth_coverage": 0.5},
+        "gps_imu": {**base, "poses_matched": 20, "trajectory_coverage": 1.0, "truth_coverage": 0.98}}})
+    assert "| vo_imu (PARTIAL: 50% of its poses, 50% of the truth) |" in table and "| gps_imu |" in table
