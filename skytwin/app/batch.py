@@ -35,6 +35,7 @@ from skytwin.batch.variation import SequencePlan, plan_sequence
 from skytwin.core.config import load_yaml
 from skytwin.core.errors import BatchError, SkytwinError
 from skytwin.core.scenario import Scenario, load_scenario
+from skytwin.io.marker import write_marker
 
 log = logging.getLogger(__name__)
 
@@ -162,10 +163,13 @@ def generate_batch(spec: BatchSpec | str | Path, out: str | Path, *, executor: s
     out = Path(out).absolute()
     if out.exists() and not out.is_dir():
         raise BatchError(f"{out}: exists and is not a directory")
+    existed = out.is_dir()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise BatchError(f"{out}: cannot create ({error.strerror})") from None
+    if not existed:
+        write_marker(out, "batch")
     fail_attempts = dict(fail_attempts or {})
 
     with BatchLock(out):

@@ -21,13 +21,14 @@ def run(args: argparse.Namespace) -> int:
     from skytwin.app.twin_flight import read_estimates, twin_replay
     from skytwin.core.errors import FusionError
     from skytwin.fusion.twin_ekf import records_csv_text
+    from skytwin.io.marker import make_output_dir
     from skytwin.io.trajectory import write_tum_estimates
 
     measurement = read_estimates(str(args.measurement))
     if not measurement:
         raise FusionError(f"--measurement {args.measurement}: no estimates")
     result = twin_replay(args.dataset, measurement)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
+    make_output_dir(args.out.parent, "twin-fuse")
     write_tum_estimates(args.out, result.causal)
     args.out.with_name(args.out.stem + ".decisions.csv").write_text(records_csv_text(result.records))
     counts: dict[str, int] = {}

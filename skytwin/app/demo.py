@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from skytwin.core.errors import SkytwinError
 from skytwin.core.frames import camera_mount_T_body_camera, make_transform
+from skytwin.io.marker import check_replaceable, write_marker
 from skytwin.render import CameraMotion, RgbdCamera
 from skytwin.scene.layout import track_centerline
 from skytwin.scene.playground import build_playground
@@ -64,9 +65,11 @@ def run_demo(out_dir: str | Path, frames: int = 60, seed: int = 0, force: bool =
     out_dir = Path(out_dir)
     if out_dir.exists() and any(out_dir.iterdir()) and not force:
         raise SkytwinError(f"{out_dir} exists and is not empty; pass --force to replace it")
+    check_replaceable(out_dir)  # --force replaces only a folder skytwin made
     tmp = out_dir.with_name(f".{out_dir.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     (tmp / "rgb").mkdir(parents=True)
+    write_marker(tmp, "demo")
     (tmp / "depth").mkdir()
     start = time.perf_counter()
     playground = build_playground(seed)

@@ -84,3 +84,17 @@ def umask_mode(mode: int = 0o777) -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mode & ~mask
+
+
+def make_output_dir(folder: str | Path, kind: str) -> Path:
+    """mkdir -p `folder`; if this call created it, write the marker into it (a folder that existed is left
+    as it was). Returns the folder; DatasetError if it cannot be made."""
+    folder = Path(folder)
+    existed = folder.is_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise DatasetError(f"{folder}: cannot create the folder ({error.strerror or error})") from None
+    if not existed:
+        write_marker(folder, kind)
+    return folder
