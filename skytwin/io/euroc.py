@@ -278,7 +278,7 @@ class EurocReader:
         path = self.root / sensor / "data" / name
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
-            raise DatasetError(f"{path} (listed in {self.root / sensor / 'data.csv'}): missing or not a readable image")
+            raise DatasetError(f"{path}: missing or not a readable image (listed in {self.root / sensor / 'data.csv'})")
         return image
 
     def frames(self, tolerance_s: float = 0.005) -> Iterator[RgbdFrame]:
