@@ -19,10 +19,11 @@ from skytwin.core.measurements import PoseEstimate
 from skytwin.core.methods import FUSE_MODES
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
-from skytwin.fusion.gps import GpsReport, GpsTrack, load_gps
+from skytwin.fusion.gps import GpsReport, GpsTrack, GpsUnreadableError, load_gps
 from skytwin.fusion.gps_imu import GpsImuFuser
 from skytwin.fusion.imu import ImuArrays, ImuNoise
 from skytwin.fusion.options import GpsImuOptions, PoseGraphOptions
+from skytwin.fusion.overlap import require_overlap
 from skytwin.fusion.pose_graph import FixRecord, GpsVioGraph
 from skytwin.fusion.vio_track import VioTrack
 from skytwin.io.csvio import seconds_to_ns
@@ -57,7 +58,9 @@ def fuse_gps_imu(dataset: str | Path, options: GpsImuOptions | None = None) -> F
         raise FusionError(f"{reader.root}: gps_imu needs imu0/data.csv")
     gps, report = load_gps(reader)
     imu = ImuArrays.from_samples(EurocReader(dataset, t0_ns=reader.t0_ns, on_error="skip").imu())
-    result = GpsImuFuser(imu, gps, ImuNoise.from_yaml(reader.sensor_yaml("imu0")), options).run()
+    require_overlap(imu.t, gps.t, f"{reader.root / 'imu0' / 'data.csv'}", "the GPS fixes")
+    noise = ImuNoise.from_yaml(reader.sensor_yaml("imu0"), str(reader.root / "imu0" / "sensor.yaml"))
+    result = GpsImuFuser(imu, gps, noise, options).run()
     return FusionResult("gps_imu", result.causal, result.smoothed, [], {**_gps_report_dict(report), **result.stats})
 
 
@@ -66,6 +69,7 @@ def fuse_pose_graph(dataset: str | Path, vio: VioTrack, robust: bool = True,
     """`gps_vo_imu` (robust=True) or `gps_vo_imu_naive` over a VIO track of the dataset."""
     reader = EurocReader(dataset)
     gps, report = load_gps(reader)
+    require_overlap(vio.t, gps.t, vio.source, "the GPS fixes")
     options = (options or PoseGraphOptions()).model_copy(update={"robust": robust})
     result = GpsVioGraph(vio, gps, options).run()
     mode = "gps_vo_imu" if robust else "gps_vo_imu_naive"
@@ -85,6 +89,8 @@ def vo_imu_in_enu(dataset: str | Path, vio: VioTrack, options: PoseGraphOptions 
         return FusionResult("vo_imu", estimates, [], [], {"frame": "vio"})
     try:
         gps, report = load_gps(reader)
+    except GpsUnreadableError:
+        raise  # a damaged file is the user's to fix, not a reason to drop the ENU frame quietly
     except FusionError as error:
         log.warning("vo_imu: no ENU frame (%s); written in the VIO frame", error)
         return FusionResult("vo_imu", estimates, [], [], {"frame": "vio"})

@@ -16,6 +16,7 @@ import numpy as np
 
 from skytwin.core.errors import DatasetError, FusionError
 from skytwin.core.measurements import PoseEstimate
+from skytwin.io.rowcheck import ordered_times
 from skytwin.io.trajectory import read_estimate_track
 
 
@@ -33,6 +34,7 @@ class VioTrack:
     t: np.ndarray
     poses: list[gtsam.Pose3]
     cov: np.ndarray
+    source: str = "the VIO track"  #: where the track came from, for error messages
 
     def __len__(self) -> int:
         return len(self.t)
@@ -71,20 +73,20 @@ class VioTrack:
             raise FusionError(f"--vio {path}: {error}") from None
         traj = track.trajectory
         poses = [pose3(p, q) for p, q in zip(traj.position_world, traj.quat_wxyz, strict=True)]
-        cov = track.covariance
-        return cls._checked(traj.t, poses, cov, str(path))
+        return cls._checked(traj.t, poses, track.covariance, f"--vio {path}")
 
     @classmethod
     def _checked(cls, t: np.ndarray, poses: list[gtsam.Pose3], cov: np.ndarray, source: str) -> VioTrack:
         if len(t) < 2:
             raise FusionError(f"{source}: a VIO trajectory needs at least 2 poses, got {len(t)}")
-        keep = np.concatenate([[True], np.diff(t) > 0])
-        if not keep.all():
-            if not (np.diff(t) >= 0).all():
-                raise FusionError(f"{source}: VIO timestamps go backwards")
-            t, cov = t[keep], cov[keep]
-            poses = [p for p, k in zip(poses, keep, strict=True) if k]
-        return cls(t, poses, cov)
+        try:
+            index = ordered_times(t, source)  # duplicates dropped with a count; backwards refused
+        except DatasetError as error:
+            raise FusionError(str(error)) from None
+        if len(index) < len(t):
+            t, cov = t[index], cov[index]
+            poses = [poses[k] for k in index]
+        return cls(t, poses, cov, source)
 
     def bracket(self, t: float, max_gap_s: float) -> tuple[int, float] | None:
         """(k, α) with t = t_k + α (t_{k+1} − t_k), both neighbours within max_gap_s; None if unmatched."""

@@ -20,6 +20,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from skytwin.core.errors import FusionError
     from skytwin.fusion.twin_ekf import records_csv_text
+    from skytwin.io.marker import make_output_dir
     from skytwin.io.trajectory import read_estimates, write_tum_estimates
     from skytwin.twin.replay import twin_replay
 
@@ -27,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     if not measurement:
         raise FusionError(f"--measurement {args.measurement}: no estimates")
     result = twin_replay(args.dataset, measurement)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
+    make_output_dir(args.out.parent, "twin-fuse")
     write_tum_estimates(args.out, result.causal)
     args.out.with_name(args.out.stem + ".decisions.csv").write_text(records_csv_text(result.records))
     counts: dict[str, int] = {}

@@ -79,8 +79,8 @@ class ImuConfig(StrictModel):
 class Window(StrictModel):
     """A time window [t_start_s, t_end_s) in scenario time."""
 
-    t_start_s: float = Field(ge=0.0)
-    t_end_s: float
+    t_start_s: float = Field(ge=0.0, allow_inf_nan=False)
+    t_end_s: float = Field(allow_inf_nan=False)
 
     @model_validator(mode="after")
     def _ordered(self) -> Window:
@@ -101,7 +101,7 @@ class GpsFaultConfig(Window):
 
     kind: Literal["ramp", "step"]
     axis: Axis
-    magnitude: float
+    magnitude: float = Field(allow_inf_nan=False)
 
     @field_validator("axis", mode="before")
     @classmethod
@@ -296,6 +296,22 @@ class Scenario(StrictModel):
     #: the twin EKF's Q, R, gating and drift-detector parameters (`skytwin.fusion.twin_ekf.TwinEkfOptions`
     #: fields, over the closed loop's defaults); checked by `skytwin run` before it flies
     twin_ekf: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("twin_ekf")
+    @classmethod
+    def _twin_ekf_fields(cls, value: dict[str, Any]) -> dict[str, Any]:
+        """The same TwinEkfOptions check for every verb (generate, run, batch), not only where the EKF runs."""
+        from pydantic import ValidationError
+
+        from skytwin.fusion.twin_ekf import TwinEkfOptions
+
+        try:
+            TwinEkfOptions.model_validate(value)
+        except ValidationError as error:
+            problems = "; ".join(f"{'.'.join(str(p) for p in item['loc'])}: {item['msg']} (got {item.get('input')!r})"
+                                 for item in error.errors())
+            raise ValueError(problems) from None
+        return value
 
     def rng(self, stream: str) -> np.random.Generator:
         """The Generator of one named stream, seeded from this scenario's seed."""

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from skytwin.core.errors import DatasetError
 from skytwin.core.scenario import Scenario, load_scenario
+from skytwin.io.marker import check_replaceable
 
 log = logging.getLogger(__name__)
 STAGES = ("setup", "physics", "sensors", "render", "effects", "write_wait", "encode", "disk", "finalize")
@@ -58,6 +59,7 @@ def _prepared(scenario: Scenario | str | Path, out, duration_s, seed, force: boo
         scenario = load_scenario(scenario)
     if Path(out).exists() and not force:  # fail before the expensive set-up (the writer checks again)
         raise DatasetError(f"{Path(out).absolute()}: already exists; pass --force to replace it")
+    check_replaceable(out)  # --force replaces only a folder skytwin made
     return scenario.with_overrides(duration_s=duration_s, seed=seed), scenario.duration_s
 
 

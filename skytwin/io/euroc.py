@@ -35,6 +35,8 @@ from skytwin.core.measurements import (
     Setpoint,
 )
 from skytwin.io.csvio import ParseReport, iter_rows, parse_numeric_rows
+from skytwin.io.rowcheck import checked_rows
+from skytwin.io.sensor_defaults import warn_missing_keys, warn_missing_sensor_yaml
 from skytwin.io.sensor_yaml import read_yaml, transform_from_yaml
 
 SENSORS = ("cam0", "depth0", "imu0", "gps0", "mag0", "baro0", "setpoint0", "actuator0")
@@ -88,7 +90,12 @@ class EurocReader:
             raise DatasetError("EurocReader never opens ground truth; use skytwin.io.truth.TruthReader")
         if sensor not in self._yaml_cache:
             path = self.root / sensor / "sensor.yaml"
-            self._yaml_cache[sensor] = read_yaml(path) if path.is_file() else {}
+            if path.is_file():
+                self._yaml_cache[sensor] = read_yaml(path)
+                warn_missing_keys(path, sensor, self._yaml_cache[sensor])
+            else:
+                warn_missing_sensor_yaml(path, sensor, (self.root / sensor / "data.csv").is_file())
+                self._yaml_cache[sensor] = {}
         return self._yaml_cache[sensor]
 
     def _first_ns(self, sensor: str) -> int | None:
@@ -128,7 +135,10 @@ class EurocReader:
         model = str(data.get("distortion_model", "none")).lower()
         if model not in _DISTORTION_ALIASES:
             raise DatasetError(f"{source}: distortion_model {model!r} is not supported (radial-tangential or none)")
-        coeffs = tuple(float(c) for c in data.get("distortion_coefficients", []) or [])
+        try:
+            coeffs = tuple(float(c) for c in data.get("distortion_coefficients", []) or [])
+        except (TypeError, ValueError) as error:
+            raise DatasetError(f"{source}: distortion_coefficients must be a list of numbers ({error})") from None
         model = _DISTORTION_ALIASES[model]
         if model == "radtan" and not any(coeffs):
             model, coeffs = "none", ()
@@ -139,12 +149,12 @@ class EurocReader:
 
     def rate_hz(self, sensor: str) -> float | None:
         value = self.sensor_yaml(sensor).get("rate_hz")
-        return None if value is None else float(value)
+        return None if value is None else self._number(sensor, "rate_hz", value, positive=True)
 
     @property
     def depth_scale(self) -> float:
         """depth0's units per metre (1000 if not stated, the RealSense convention)."""
-        return float(self.sensor_yaml("depth0").get("depth_scale", 1000.0))
+        return self._number("depth0", "depth_scale", self.sensor_yaml("depth0").get("depth_scale", 1000.0), True)
 
     @property
     def origin(self) -> dict[str, float] | None:
@@ -153,21 +163,39 @@ class EurocReader:
         if value is None:
             return None
         try:
-            return {k: float(value[k]) for k in ("latitude", "longitude", "altitude")}
+            out = {k: float(value[k]) for k in ("latitude", "longitude", "altitude")}
         except (KeyError, TypeError, ValueError) as error:
             raise DatasetError(f"{self.root / 'gps0' / 'sensor.yaml'}: malformed origin ({error})") from None
+        if not (np.isfinite(list(out.values())).all() and -90 <= out["latitude"] <= 90
+                and -180 <= out["longitude"] <= 180):
+            raise DatasetError(f"{self.root / 'gps0' / 'sensor.yaml'}: implausible origin {out}")
+        return out
 
     @property
     def gps_latency_s(self) -> float:
         """gps0's delivery latency [s] after a fix's time of validity (0 if not stated)."""
-        return float(self.sensor_yaml("gps0").get("latency_s", 0.0)) if self.has("gps0") else 0.0
+        if not self.has("gps0"):
+            return 0.0
+        return self._number("gps0", "latency_s", self.sensor_yaml("gps0").get("latency_s", 0.0))
+
+    def _number(self, sensor: str, key: str, value: Any, positive: bool = False) -> float:
+        """A finite number from a sensor.yaml (> 0 if `positive`); DatasetError naming the file and key."""
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not np.isfinite(number) or number < 0 or (positive and number == 0):
+            raise DatasetError(f"{self.root / sensor / 'sensor.yaml'}: {key} {value!r} is not a "
+                               f"{'positive' if positive else 'non-negative'} finite number")
+        return number
 
     # -- streams ------------------------------------------------------------------------------------
     def _rows(self, sensor: str, columns: int, int_columns=(0,)) -> Iterator[tuple[int, list]]:
         path = self.root / sensor / "data.csv"
         if not path.is_file():
             raise DatasetError(f"{self.root}: has no {sensor}/data.csv")
-        yield from parse_numeric_rows(path, columns, int_columns, on_error=self.on_error, report=self.report)
+        yield from checked_rows(path, parse_numeric_rows(path, columns, int_columns, on_error=self.on_error,
+                                                         report=self.report), self.report)
 
     def _checked(self, sensor: str, number: int, make):
         try:
@@ -228,27 +256,29 @@ class EurocReader:
         path = self.root / sensor / "data.csv"
         if not path.is_file():
             return []
-        out = []
-        for number, parts in iter_rows(path):
-            if len(parts) < 2:
-                if self.on_error == "skip":
-                    self.report.skipped.append((str(path), number, "expected timestamp,filename"))
-                    continue
-                raise DatasetError(f"{path}:{number}: expected '#timestamp [ns],filename', got {','.join(parts)!r}")
-            try:
-                out.append((int(parts[0]), parts[1]))
-            except ValueError:
-                if self.on_error == "skip":
-                    self.report.skipped.append((str(path), number, f"bad timestamp {parts[0]!r}"))
-                    continue
-                raise DatasetError(f"{path}:{number}: cannot parse timestamp {parts[0]!r}") from None
-        return out
+        def parsed() -> Iterator[tuple[int, list]]:
+            for number, parts in iter_rows(path):
+                if len(parts) < 2:
+                    if self.on_error == "skip":
+                        self.report.skipped.append((str(path), number, "expected timestamp,filename"))
+                        continue
+                    raise DatasetError(f"{path}:{number}: expected '#timestamp [ns],filename', "
+                                       f"got {','.join(parts)!r}")
+                try:
+                    yield number, [int(parts[0]), parts[1]]
+                except ValueError:
+                    if self.on_error == "skip":
+                        self.report.skipped.append((str(path), number, f"bad timestamp {parts[0]!r}"))
+                        continue
+                    raise DatasetError(f"{path}:{number}: cannot parse timestamp {parts[0]!r}") from None
+
+        return [(v[0], v[1]) for _number, v in checked_rows(path, parsed(), self.report)]
 
     def _read_image(self, sensor: str, name: str) -> np.ndarray:
         path = self.root / sensor / "data" / name
         image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if image is None:
-            raise DatasetError(f"{path}: missing or not a readable image")
+            raise DatasetError(f"{path}: missing or not a readable image (listed in {self.root / sensor / 'data.csv'})")
         return image
 
     def frames(self, tolerance_s: float = 0.005) -> Iterator[RgbdFrame]:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from skytwin.core.config import yaml_error_text
 from skytwin.core.errors import DatasetError
 
 
@@ -61,12 +62,15 @@ def read_yaml(path: Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise DatasetError(f"{path}: cannot read ({error.strerror})") from None
+    except UnicodeDecodeError as error:
+        raise DatasetError(f"{path}: not UTF-8 text (byte {error.object[error.start]:#04x} at offset "
+                           f"{error.start})") from None
     if text.startswith("%YAML:"):
         text = text.split("\n", 1)[1] if "\n" in text else ""
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise DatasetError(f"{path}: not valid YAML: {error}") from None
+        raise DatasetError(f"{path}: not valid YAML: {yaml_error_text(error)}") from None
     if not isinstance(data, dict):
         raise DatasetError(f"{path}: expected a YAML mapping, got {type(data).__name__}")
     return data

@@ -17,6 +17,7 @@ import numpy as np
 from skytwin.core.errors import DatasetError
 from skytwin.core.measurements import PoseEstimate
 from skytwin.io.csvio import fmt, parse_numeric_rows, seconds_to_ns
+from skytwin.io.rowcheck import ordered_times
 
 _IU = np.triu_indices(6)
 COV_HEADER = "#timestamp [ns]," + ",".join(f"c{i}{j}" for i, j in zip(*_IU, strict=True))
@@ -114,18 +115,23 @@ def match_times(t: np.ndarray, t_rows: np.ndarray, tolerance_s: float = COVARIAN
 
 
 def read_estimate_track(path: str | Path, cov_path: str | Path | None = None) -> EstimateTrack:
-    """A TUM file and its `.cov.csv` (default: beside it), rows matched by `match_times`. DatasetError on a
-    malformed file; the caller names what the file was for."""
+    """A TUM file and its `.cov.csv` (default: beside it), rows matched by `match_times`. Both follow the one
+    rule of every table reader (`skytwin.io.rowcheck`): exact duplicates dropped with a count, time going
+    backwards refused. DatasetError on a malformed file; the caller names what the file was for."""
     traj = read_tum(path)
+    keep = ordered_times(traj.t, str(path))
+    if len(keep) < len(traj.t):
+        traj = Trajectory(traj.t[keep], traj.position_world[keep], traj.quat_wxyz[keep])
     cov_file = covariance_path(path) if cov_path is None else Path(cov_path)
     cov = np.full((len(traj.t), 6, 6), np.nan)
     if not cov_file.is_file():
         return EstimateTrack(traj, cov, np.zeros(len(traj.t), dtype=bool), None)
     t_rows, rows = read_covariance_csv(cov_file)
-    order = np.argsort(t_rows, kind="stable")
-    index = match_times(traj.t, t_rows[order])
+    keep = ordered_times(t_rows, str(cov_file))  # one rule for every table: time never goes backwards
+    t_rows, rows = t_rows[keep], rows[keep]
+    index = match_times(traj.t, t_rows)
     matched = index >= 0
-    cov[matched] = rows[order][index[matched]]
+    cov[matched] = rows[index[matched]]
     return EstimateTrack(traj, cov, matched, cov_file, len(t_rows))
 
 
