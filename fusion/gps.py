@@ -6,7 +6,7 @@ The ENU origin is the dataset's `gps0/sensor.yaml` `origin` when given, else the
   negative eph/epv): `EurocReader(on_error="skip")` skips them;
 - fixes with `fix_type` < `min_fix_type` (0 = no fix, 1 = dead reckoning); a 2-D fix (2) keeps its
   horizontal position and gets a vertical σ of `TWO_D_SIGMA_UP_M`;
-- fixes whose timestamp does not increase (duplicates and times going backwards);
+- duplicated rows (the reader drops and counts them; time going backwards is refused there, naming the row);
 - fixes whose eph or epv is zero (an infinite weight is never meant).
 Nothing usable left raises FusionError.
 """

@@ -50,7 +50,8 @@ def test_metrics_schema_and_loose_ordering(run_out) -> None:
     m = json.loads((out / "metrics.json").read_text())
     assert set(m) == {"scenario", "methods", "timing"}
     assert set(m["methods"]) == set(METHODS)
-    keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m"}
+    keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
+            "poses_matched", "trajectory_coverage", "truth_coverage"}
     for name, entry in m["methods"].items():
         assert set(entry) == keys, name
         assert entry["ate_m"] is not None and 0 <= entry["ate_m"] < 20.0, (name, entry["ate_m"])

@@ -54,19 +54,24 @@ def test_malformed_rows_are_skipped_and_counted(nocam_dataset, tmp_path, caplog)
         "2600000000,nan,8.5417,408.0,2.12,3.6,0.8,14,3\n",  # NaN
         "2700000000,95.0,8.5417,408.0,2.12,3.6,0.8,14,3\n",  # latitude out of range
         "1500000000,47.3769,8.5417,408.0,2.12,3.6,0.8,14,3\n",  # timestamp backwards (after t=2.8)
-        "3500000000,47.3769,8.5417,408.0,2.12,3.6,0.8,0,0\n",  # fix_type 0
+        "5500000000,47.3769,8.5417,408.0,2.12,3.6,0.8,0,0\n",  # fix_type 0 (between t = 5 s and 6 s)
     ]
     text = [HEADER, *good[:3], *bad[:3], *good[3:4], bad[3], *good[4:6], bad[4], *good[6:]]
-    # good[3] is t = 3 s: the backwards row comes after it
+    # good[3] is t = 3 s: the backwards row comes after it, and time going backwards is refused, naming it
+    path.write_text("".join(text))
+    with pytest.raises(FusionError, match=r"gps0/data\.csv:9: time goes backwards"):
+        load_gps(EurocReader(ds))
+    text.remove(bad[3])
     path.write_text("".join(text))
     with caplog.at_level(logging.WARNING):
         track, report = load_gps(EurocReader(ds))
     assert report.used == len(good)
-    assert len(report.dropped) == 5
+    assert len(report.dropped) == 4
     counts = report.counts()
-    assert counts == {"malformed row": 3, "timestamp not increasing": 1, "fix_type below 2": 1}
-    assert "5 skipped" in report.message()
-    assert any("5 skipped" in r.message for r in caplog.records)
+    assert counts == {"malformed row": 3, "fix_type below 2": 1}
+    assert "4 skipped" in report.message()
+    assert any("4 skipped" in r.message for r in caplog.records)
+    assert any("gps0/data.csv: skipped 3 rows (3 malformed" in r.message for r in caplog.records)
     assert (np.diff(track.t) > 0).all()
 
 
