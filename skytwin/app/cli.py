@@ -28,6 +28,7 @@ VERB_MODULES: list[str] = [
     "skytwin.app.cmd_vio",
     "skytwin.app.cmd_generate_batch",
     "skytwin.app.cmd_run",
+    "skytwin.app.cmd_study",
 ]
 
 

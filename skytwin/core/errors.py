@@ -54,3 +54,7 @@ class EvalError(SkytwinError):
 
 class BatchError(SkytwinError):
     """skytwin.batch: a batch run, its manifest or one of its sequences failed."""
+
+
+class StudyError(SkytwinError):
+    """skytwin.study: a study, its manifest or one of its cells failed."""

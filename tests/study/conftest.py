@@ -1,0 +1,6 @@
+"""Study tests: make study_helpers importable (import-mode=importlib)."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
