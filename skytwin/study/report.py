@@ -40,6 +40,7 @@ def write_atomic(path: Path, text: str) -> None:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except OSError as error:
         raise StudyError(f"{path}: cannot write ({error.strerror})") from None
@@ -96,8 +97,9 @@ def ate_bar_chart(aggregates: dict) -> str | None:
     return _figure_png(fig)
 
 
-def error_band_figure(label: str, bands: dict[str, Band]) -> str | None:
-    """Base64 PNG: position error over time per method, median line and 10–90 % band (Fig. 16 style)."""
+def error_band_figure(label: str, bands: dict[str, Band], faults: list[tuple[float, float]] = ()) -> str | None:
+    """Base64 PNG: position error over time per method, median line and 10–90 % band (Fig. 16 style), with
+    the GPS fault windows [s] shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -106,12 +108,17 @@ def error_band_figure(label: str, bands: dict[str, Band]) -> str | None:
     if not bands:
         return None
     fig, ax = plt.subplots(figsize=(9.0, 4.0))
+    t_max = max(float(band.t[-1]) for band in bands.values())
+    shown = [(start, min(end, t_max)) for start, end in faults if start < t_max]
+    for k, (start, end) in enumerate(shown):
+        ax.axvspan(start, end, color="0.85", lw=0, label="GPS fault" if k == 0 else None)
     for method, band in bands.items():
         (line,) = ax.plot(band.t, band.median, lw=1.2, label=f"{method} (n={band.n})")
         ax.fill_between(band.t, band.p10, band.p90, color=line.get_color(), alpha=0.2, lw=0)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("position error [m]")
-    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlim(0.0, t_max)
     ax.set_title(f"{label}: position error, median and 10–90 % across seeds")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -209,6 +216,15 @@ def html_page(document: dict, md_text: str, figures: list[tuple[str, str]]) -> s
             f"</title><style>{style}</style></head><body>{figs}{body}</body></html>\n")
 
 
+def fault_windows(cell: FinishedCell) -> list[tuple[float, float]]:
+    """The GPS fault windows [s] of a cell's scenario (metrics.json's scenario.faults; the same every seed)."""
+    try:
+        faults = json.loads((cell.run / "metrics.json").read_text(encoding="utf-8"))["scenario"]["faults"]
+        return [(float(f[0]), float(f[1])) for f in faults]
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        return []
+
+
 def write_outputs(out: Path, document: dict, cells: list[FinishedCell], force: bool = False) -> None:
     """study.json, study.md and study.html in `out`, each written atomically (an existing one is replaced
     only with `force`: the runner rewrites its own)."""
@@ -224,7 +240,8 @@ def write_outputs(out: Path, document: dict, cells: list[FinishedCell], force: b
     if bar:
         figures.append(("ATE per method (mean, 95 % CI)", bar))
     for label in sorted({c.label for c in cells}):
-        png = error_band_figure(label, error_bands([c for c in cells if c.label == label]))
+        mine = sorted((c for c in cells if c.label == label), key=lambda c: c.seed)
+        png = error_band_figure(label, error_bands(mine), fault_windows(mine[0]))
         if png:
             figures.append((f"{label}: position error over time (median, 10–90 %)", png))
     write_atomic(out / "study.html", html_page(safe, md_text, figures))

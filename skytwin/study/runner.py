@@ -244,7 +244,6 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
                 pass
         document = study_document(study, source, plans, manifest, tuning)
         write_outputs(out, document, _finished_cells(out, plans, manifest), force=True)
-    log.info("%s", result.summary())
     return result
 
 
