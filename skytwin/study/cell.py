@@ -94,8 +94,11 @@ def run_cell(job: CellJob) -> dict[str, Any]:
                 "--seed", str(plan.seed), "--out", str(staging / "run"), "--no-progress", *plan.flags.argv()]
         with open(staging / LOG_NAME, "w", encoding="utf-8") as log:
             try:
+                # cwd = the staging folder: `python -m` puts the cwd first on sys.path, and the run must
+                # import this skytwin, not a checkout that happens to be the caller's cwd
                 proc = subprocess.run(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                      timeout=job.timeout_s, preexec_fn=_die_with_parent, check=False)
+                                      cwd=staging, timeout=job.timeout_s, preexec_fn=_die_with_parent,
+                                      check=False)
             except subprocess.TimeoutExpired:
                 raise StudyError(f"{plan.name}: timed out after {job.timeout_s:g} s") from None
         if proc.returncode != 0:
