@@ -167,6 +167,10 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
 
     with BatchLock(out):
         manifest = Manifest.load(out) or Manifest.new(out, study.model_dump(mode="json"), "")
+        previous = manifest.data.get("spec", {}).get("name")
+        if previous != study.name and not force:
+            raise StudyError(f"--out {out}: holds study {previous!r}, not {study.name!r}; use another --out, or "
+                             "--force to run this study there too")
         manifest.data["spec"] = study.model_dump(mode="json")
         import shutil
 

@@ -120,6 +120,15 @@ def test_foreign_out_refused(spec, tmp_path, inline) -> None:
         runner.run_study(spec, out, progress=False)
 
 
+def test_another_study_in_the_same_folder_refused(spec, tmp_path, monkeypatch, inline) -> None:
+    monkeypatch.setattr(runner, "run_cell", FakeCells())
+    runner.run_study(spec, tmp_path / "s", progress=False)
+    other = tmp_path / "other.yaml"
+    other.write_text(spec.read_text().replace("name: t", "name: u"))
+    with pytest.raises(StudyError, match="holds study 't'"):
+        runner.run_study(other, tmp_path / "s", progress=False)
+
+
 def test_a_failing_run_leaves_no_cell_and_keeps_its_log(tmp_path) -> None:
     """A real `skytwin run` subprocess that stops at once (a bad twin_ekf field it checks before flying)."""
     from skytwin.core.scenario import load_scenario
