@@ -40,7 +40,9 @@ log = logging.getLogger(__name__)
 
 STALE_DIR = ".stale"
 STUDY_FORMAT = "skytwin-study/1"
-CPUS_PER_CELL = 2  # one `skytwin run` keeps two cores busy (render + estimators, the twin in its own process)
+#: CPUs one cell keeps busy: a 10-s `skytwin run` uses about one core on average (CPU time ≈ wall time), and
+#: 2 cells in flight on 2 cores finished `smoke` in 124 s against 204 s one at a time (BENCHMARKS.md, Studies)
+CPUS_PER_CELL = 1
 MANIFEST_SAVE_INTERVAL_S = 2.0
 
 
@@ -152,7 +154,7 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
               workers: int | None = None, allow_tuning_seeds: bool = False, force: bool = False,
               progress: bool = True) -> StudyResult:
     """Run (or resume) the study `spec` (a shipped name or a YAML path) into `out`; failed cells are reported
-    in the result and the outputs, not raised. `workers` None = the CPUs (or the Ray cluster's) / 2."""
+    in the result and the outputs, not raised. `workers` None = the CPUs (or the Ray cluster's)."""
     from tqdm import tqdm
 
     from skytwin.batch.executors import make_executor

@@ -1,5 +1,5 @@
-"""`skytwin study smoke` end to end through the CLI: two real `skytwin run` cells (10 s each, about 2-2.5 min
-on 2 shared cores), study.json/md/html, then a rerun that resumes without running anything."""
+"""`skytwin study smoke` end to end through the CLI: two real `skytwin run` cells (10 s each, both in flight:
+about 2 min on 2 shared cores), study.json/md/html, then a rerun that resumes without running anything."""
 
 from __future__ import annotations
 
