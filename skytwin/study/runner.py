@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import socket
 import subprocess
 import time
@@ -174,8 +175,6 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
             raise StudyError(f"--out {out}: holds study {previous!r}, not {study.name!r}; use another --out, or "
                              "--force to run this study there too")
         manifest.data["spec"] = study.model_dump(mode="json")
-        import shutil
-
         shutil.rmtree(out / STAGING_DIR, ignore_errors=True)
         result = StudyResult(out, executor, len(plans), tuning_seeds=tuning)
         todo = _todo(out, manifest, plans, force, result)
