@@ -134,7 +134,11 @@ def markdown(document: dict) -> str:
     seeds = document["seeds"]
     lines += [f"- spec: `{document['spec_source']}`", f"- commit: `{document['commit']}`",
               f"- seeds: {seeds[0]}–{seeds[-1]} ({len(seeds)})" if seeds else "- seeds: none",
-              f"- tuning seeds: {'**yes: not a report result**' if document['tuning_seeds'] else 'no'}", ""]
+              f"- tuning seeds: {'**yes: not a report result**' if document['tuning_seeds'] else 'no'}"]
+    commits = sorted({c.get("commit") or "unknown" for c in document["cells"] if c["status"] == "finished"})
+    if commits and commits != [document["commit"]]:
+        lines.append(f"- cells ran at commits: {', '.join(f'`{c[:12]}`' for c in commits)}")
+    lines.append("")
     cells = document["cells"]
     finished = [c for c in cells if c["status"] == "finished"]
     lines += [f"{len(finished)} of {len(cells)} cells finished.", ""]

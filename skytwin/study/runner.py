@@ -181,6 +181,7 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
         run: dict[str, Any] = {"started_utc": _utc_now(), "executor": executor, "address": address,
                                "host": socket.gethostname(), "cpu_count": os.cpu_count(),
                                "skipped": len(result.skipped), "to_run": len(todo)}
+        commit = git_commit()  # recorded per cell: a resumed study may hold cells run at older commits
         attempts = {plan.name: 0 for plan in todo}
         bar = tqdm(total=len(plans), initial=len(result.skipped), unit="cell", desc=study.name,
                    disable=not progress)
@@ -209,7 +210,7 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
                             "status": "finished", "label": plan.label, "seed": plan.seed, "digest": plan.digest(),
                             "path": _rel(out, cell_folder(out, plan.label, plan.seed)),
                             "wall_s": outcome["wall_s"], "attempts": n, "worker": outcome.get("worker"),
-                            "finished_utc": _utc_now()}
+                            "commit": commit, "finished_utc": _utc_now()}
                         result.ran.append(plan.name)
                         bar.set_postfix_str(f"{plan.name} {outcome['wall_s']:.0f} s")
                         log.info("cell %s finished in %.1f s", plan.name, outcome["wall_s"])
@@ -267,7 +268,7 @@ def study_document(study: StudySpec, source: str, plans: list[CellPlan], manifes
         cells.append({"scenario": plan.label, "seed": plan.seed, "status": status,
                       "wall_s": record.get("wall_s"), "attempts": record.get("attempts", 0),
                       "path": f"{CELLS_DIR}/{plan.label}/seed_{plan.seed}" if status == "finished" else None,
-                      "error": record.get("error")})
+                      "error": record.get("error"), "commit": record.get("commit")})
     aggregates, pairs = aggregate(_finished_cells(manifest.folder, plans, manifest))
     return {"format": STUDY_FORMAT, "spec": study.model_dump(mode="json"), "spec_source": source,
             "commit": git_commit(), "tuning_seeds": tuning, "seeds": parse_seeds(study.seeds, "seeds"),
