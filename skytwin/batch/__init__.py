@@ -1,4 +1,4 @@
-"""Domain randomisation and batch dataset generation (issue 10).
+"""Domain randomisation and batch dataset generation.
 
 - `spec`: the pydantic batch spec (base scenario, a range or choices per knob, count, base seed).
 - `variation`: `plan_sequence(spec, base, index)` → a `SequencePlan` (concrete Scenario + scene and
@@ -7,5 +7,5 @@
 - `checksums`, `manifest`: per-sequence SHA256SUMS and tree digests; the atomic, resumable manifest.
 - `executors`: local processes (concurrent.futures) or Ray tasks, behind one small interface.
 
-The driver that runs the simulator for each sequence is `skytwin.app.batch.generate_batch`.
+The driver that runs the simulator for each sequence is `skytwin.batch.runner.generate_batch`.
 """

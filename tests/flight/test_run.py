@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from skytwin.app.run import INCOMPLETE, METHODS, RunOptions, run
 from skytwin.core.errors import ConfigError, DatasetError
+from skytwin.flight.run import INCOMPLETE, METHODS, RunOptions, run
 
 DURATION_S = 12.0  # short, but enough travel for every method to initialise (GPS heading needs 8 m)
 
@@ -85,6 +85,25 @@ def test_fault_flags_and_nis_are_written(run_out) -> None:
         assert (out / "trajectories" / f"{name}.fixes.csv").read_text().startswith("#timestamp [ns],decision")
 
 
+def test_dataset_none_gives_the_same_numbers_without_images(run_out, tmp_path) -> None:
+    out, _ = run_out
+    lean = tmp_path / "lean"
+    proc = subprocess.run([sys.executable, "-m", "skytwin.app.cli", "run", "--duration", str(DURATION_S),
+                           "--seed", "0", "--out", str(lean), "--no-progress", "--dataset", "none"],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    full, small = (json.loads((o / "metrics.json").read_text()) for o in (out, lean))
+    full.pop("timing"), small.pop("timing")
+    assert full == small
+    for path in sorted((out / "trajectories").iterdir()):
+        assert (lean / "trajectories" / path.name).read_bytes() == path.read_bytes(), path.name
+    assert not list((lean / "dataset").rglob("*.png"))
+    assert (lean / "dataset" / "mav0" / "imu0" / "data.csv").is_file()
+    assert (lean / "dataset" / "mav0" / "cam0" / "sensor.yaml").is_file()
+    # the report still shows the same sample frames, kept in memory during the flight
+    assert (lean / "figures" / "frames.png").read_bytes() == (out / "figures" / "frames.png").read_bytes()
+
+
 def test_bad_twin_ekf_field_in_the_scenario(tmp_path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nduration_s: 5\ntwin_ekf: {gate_p: 2.0}\n")
@@ -120,7 +139,7 @@ def test_unwritable_out(tmp_path) -> None:
 
 @pytest.mark.parametrize("error", [KeyboardInterrupt(), OSError(errno.ENOSPC, "No space left on device")])
 def test_interrupted_or_full_disk_is_marked_and_rerun_restarts(tmp_path, monkeypatch, error) -> None:
-    import skytwin.app.closed_loop as closed_loop
+    import skytwin.flight.closed_loop as closed_loop
 
     def boom(*args, **kwargs):
         (tmp_path / "o.partial" / "half-written").write_text("x")
@@ -165,7 +184,7 @@ def test_same_seed_same_metrics(run_out, tmp_path) -> None:
 def test_pacer_paces_at_sensor_rate_and_reports_lag() -> None:
     import time
 
-    from skytwin.app.run import Pacer
+    from skytwin.flight.pacing import Pacer
 
     pacer = Pacer(True, "test")
     t0 = time.monotonic()
