@@ -30,7 +30,7 @@ def test_shipped_specs_plan() -> None:
     assert counts == {"smoke": 2, "paper-quick": 10, "paper": 20}
     smoke = plan_cells(*load_study_spec("smoke")[:2])
     assert [c.name for c in smoke] == ["default/seed_1000", "default/seed_1001"]
-    assert smoke[0].flags.argv() == ["--duration", "10"] and smoke[0].scenario["seed"] == 1000
+    assert smoke[0].flags.argv() == ["--duration", "10", "--dataset", "none"] and smoke[0].scenario["seed"] == 1000
     quick = plan_cells(*load_study_spec("paper-quick")[:2])
     assert quick[0].flags.dataset == "none"
 
