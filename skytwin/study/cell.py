@@ -4,9 +4,9 @@
 `python -m skytwin.app.cli run --scenario that --seed N --out STAGING/run --no-progress FLAGS` with its
 output in `STAGING/run.log`, and renames the staging folder to `OUT/cells/LABEL/seed_N` only when the run
 exited 0 with a metrics.json. A failed, interrupted or killed cell leaves nothing in `cells/` (a failed
-attempt's log is kept in `OUT/logs/`). The run is
-asked to die with its worker (Linux parent-death signal), so a killed worker leaves no orphan writing; the
-run's twin process stops by itself after 60 s without a message.
+attempt's log is kept in `OUT/logs/`). The run is asked to die with its worker (Linux parent-death
+signal), so a killed worker leaves no orphan writing; the run's twin process stops by itself after 60 s
+without a message.
 """
 
 from __future__ import annotations

@@ -24,6 +24,8 @@ import socket
 import subprocess
 import time
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -31,7 +33,7 @@ from typing import Any
 
 from skytwin.batch.manifest import MANIFEST_NAME, BatchLock, Manifest
 from skytwin.core.config import load_yaml
-from skytwin.core.errors import SkytwinError, StudyError
+from skytwin.core.errors import BatchError, SkytwinError, StudyError
 from skytwin.study.aggregate import FinishedCell, aggregate
 from skytwin.study.cell import CELLS_DIR, STAGING_DIR, CellJob, cell_folder, run_cell
 from skytwin.study.seeds import check_seeds, parse_seeds
@@ -147,6 +149,22 @@ def _todo(out: Path, manifest: Manifest, plans: list[CellPlan], force: bool, res
     return todo
 
 
+@contextmanager
+def _lock(out: Path) -> Iterator[None]:
+    """The folder's exclusive lock (skytwin.batch.manifest.BatchLock), with a study's wording when taken."""
+    lock = BatchLock(out)
+    try:
+        lock.__enter__()
+    except BatchError as error:
+        if "another" in str(error):
+            raise StudyError(f"--out {out}: another run is using this folder (it holds {lock.path})") from None
+        raise StudyError(str(error)) from None
+    try:
+        yield
+    finally:
+        lock.__exit__(None, None, None)
+
+
 def _rel(out: Path, folder: Path) -> str:
     return str(folder.relative_to(out))
 
@@ -168,7 +186,7 @@ def run_study(spec: str | Path, out: str | Path, *, executor: str = "local", add
     out = Path(out).absolute()
     _check_out(out, force)
 
-    with BatchLock(out):
+    with _lock(out):
         manifest = Manifest.load(out) or Manifest.new(out, study.model_dump(mode="json"), "")
         previous = manifest.data.get("spec", {}).get("name")
         if previous != study.name and not force:

@@ -120,6 +120,16 @@ def test_foreign_out_refused(spec, tmp_path, inline) -> None:
         runner.run_study(spec, out, progress=False)
 
 
+def test_a_folder_in_use_is_refused(spec, tmp_path, monkeypatch, inline) -> None:
+    from skytwin.batch.manifest import BatchLock
+
+    out = tmp_path / "busy"
+    monkeypatch.setattr(runner, "run_cell", FakeCells())
+    runner.run_study(spec, out, progress=False)
+    with BatchLock(out), pytest.raises(StudyError, match="another run is using this folder"):
+        runner.run_study(spec, out, progress=False)
+
+
 def test_another_study_in_the_same_folder_refused(spec, tmp_path, monkeypatch, inline) -> None:
     monkeypatch.setattr(runner, "run_cell", FakeCells())
     runner.run_study(spec, tmp_path / "s", progress=False)
