@@ -60,66 +60,15 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
-from pydantic import Field
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from skytwin.core.config import StrictModel
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import PoseEstimate
+from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.gating import Cusum
-
-
-class TwinEkfOptions(StrictModel):
-    """Options of the twin EKF (units in the names; σ are 1-σ; β are inverse time constants [1/s])."""
-
-    measurement: Literal["gps_vo_imu_naive", "gps_vo_imu"] = "gps_vo_imu_naive"
-    # Q, eq. 19: q = σ²(1 − exp(−2βT)) per axis
-    q_position_sigma_m: float = Field(0.02, gt=0.0)
-    q_position_beta_hz: float = Field(0.1, gt=0.0)
-    q_velocity_sigma_m_s: float = Field(0.05, gt=0.0)
-    q_velocity_beta_hz: float = Field(0.1, gt=0.0)
-    q_attitude_sigma_rad: float = Field(0.05, gt=0.0)
-    q_attitude_beta_hz: float = Field(0.1, gt=0.0)
-    q_accel_sigma_m_s2: float = Field(0.1, gt=0.0)  #: twin model-error acceleration b: stationary σ
-    q_accel_beta_hz: float = Field(0.02, gt=0.0)  #: ... and inverse correlation time (50 s)
-    stale_q_scale: float = Field(25.0, ge=1.0)  #: × Q while the twin is stale or lost
-    twin_timeout_s: float = Field(1.0, gt=0.0)  #: a twin prediction older than this is stale
-    # R
-    r_model: Literal["estimate", "paper"] = "estimate"
-    r_scale: float = Field(1.0, gt=0.0)  #: × the estimate's own covariance
-    r_floor_m: float = Field(0.05, ge=0.0)  #: σ floor added to the position block
-    r_along_sigma_m: float = Field(1.0, gt=0.0)  #: paper R: σ_x along track
-    r_cross_sigma_m: float = Field(1.0, gt=0.0)  #: paper R: σ_y cross track
-    r_vertical_sigma_m: float = Field(1.5, gt=0.0)
-    r_attitude_sigma_rad: float = Field(0.02, gt=0.0)  #: when the estimate gives no attitude covariance
-    r_velocity_sigma_m_s: float = Field(0.05, gt=0.0)
-    # gating and drift detection
-    gate_p: float = Field(0.999, gt=0.5, lt=1.0)
-    cusum_k: float = Field(0.75, ge=0.0)
-    cusum_h: float = Field(10.0, gt=0.0)
-    cusum_clip: float = Field(4.0, gt=0.0)
-    cusum_cap: float = Field(20.0, gt=0.0)
-    window: int = Field(25, ge=2)
-    window_p: float = Field(0.9999, gt=0.5, lt=1.0)
-    recover_level: float = Field(1.0, ge=0.0)
-    recover_count: int = Field(10, ge=1)
-    recover_on_window: bool = False  #: also end a fault when the window NIS is consistent (see `_position`)
-    fault_q_position_m2_s: float = Field(0.05, ge=0.0)
-    #: a velocity or attitude innovation outside the gate re-anchors that block to the measurement (the VIO
-    #: side is fault-free here; a twin that disagrees with it is the suspect)
-    reanchor_on_gate: bool = True
-    #: in a position fault with no velocity measurement for this long [s], take the position from the
-    #: measurement again (unaided dead reckoning on the twin drifts without bound; see BENCHMARKS "trap")
-    max_fault_unaided_s: float = Field(30.0, gt=0.0)
-    rollback: bool = True  #: on an alarm, replay since the drift's onset without its position measurements
-    history: int = Field(1500, ge=1)  #: steps kept for the rollback (300 s at 5 Hz)
-    rollback_min_s: float = Field(30.0, ge=0.0)  #: roll back at least this far [s] (a ramp hides in the noise)
-    # initial state
-    init_velocity_sigma_m_s: float = Field(1.0, gt=0.0)
 
 
 @dataclass(frozen=True)

@@ -293,7 +293,7 @@ class Scenario(StrictModel):
     trajectory: TrajectoryConfig = Field(default_factory=TrajectoryConfig)
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     wind: WindConfig = Field(default_factory=WindConfig)
-    #: the twin EKF's Q, R, gating and drift-detector parameters (`skytwin.fusion.twin_ekf.TwinEkfOptions`
+    #: the twin EKF's Q, R, gating and drift-detector parameters (`skytwin.core.twin_ekf_options.TwinEkfOptions`
     #: fields, over the closed loop's defaults); checked by `skytwin run` before it flies
     twin_ekf: dict[str, Any] = Field(default_factory=dict)
 
@@ -303,7 +303,7 @@ class Scenario(StrictModel):
         """The same TwinEkfOptions check for every verb (generate, run, batch), not only where the EKF runs."""
         from pydantic import ValidationError
 
-        from skytwin.fusion.twin_ekf import TwinEkfOptions
+        from skytwin.core.twin_ekf_options import TwinEkfOptions
 
         try:
             TwinEkfOptions.model_validate(value)

@@ -6,8 +6,10 @@ Per trajectory (method name = file stem, e.g. `gps_vo_imu.txt` → `gps_vo_imu`)
   (`skytwin.core.methods`) or, for a trajectory that is not one of ours, from the caller (`--frame`);
 - `ate_aligned_m`: SE(3)-aligned ATE, for every method;
 - `rpe_1m`, `rpe_10m`: evo RPE translation RMSE over 1 m and 10 m of path (None if shorter);
-- `nees_mean`: mean position NEES (3 dof) from the `.cov.csv` beside the trajectory, on the same
-  error as `ate_m` (the aligned one's covariance rotated by the alignment); None without a cov file;
+- `nees_mean`: mean position NEES (3 dof) from the `.cov.csv` beside the trajectory, in the method's
+  declared frame: on the `ate_m` error in ENU; in its own gauge for a VIO (anchored at its first pose by
+  yaw and translation, where its covariance starts, not after a whole-trajectory fit that the covariance
+  does not describe); None without a cov file;
 - `fault_windows`: max and RMSE of the `ate_m` error inside `gps0/faults.csv` windows (None if none);
 - `outside_faults_rmse_m`: its RMSE outside them;
 - `poses_matched`, `trajectory_coverage`, `truth_coverage`: what the scores rest on (skytwin.eval.coverage).
@@ -26,6 +28,7 @@ import numpy as np
 from skytwin.core.errors import DatasetError, EvalError, SkytwinError
 from skytwin.eval.coverage import coverage, require_coverage
 from skytwin.eval.metrics import (
+    anchor_at_first_pose,
     associate,
     nees,
     rmse,
@@ -109,7 +112,13 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
             if aligned:
                 c3 = R @ c3 @ R.T
             sigma = np.sqrt(np.clip(np.einsum("nii->ni", c3), 0, None))
-            values = nees(err, c3)
+            nees_err, nees_cov = err, c3
+            if aligned:  # in the method's own gauge: anchored at its first pose, where its covariance starts
+                Ra, ta = anchor_at_first_pose(p_est[0], q_est[0], p_ref[0], q_ref[0])
+                nees_err = translation_errors(p_est @ Ra.T + ta, p_ref)
+                c_raw = track.covariance[assoc.i_est][:, :3, :3]
+                nees_cov = Ra @ c_raw @ Ra.T
+            values = nees(nees_err, nees_cov)
             if np.isfinite(values).any():
                 nees_mean = float(np.nanmean(values))
         else:

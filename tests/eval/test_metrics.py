@@ -157,3 +157,35 @@ def test_a_trajectory_without_a_declared_frame_is_refused(dataset, tmp_path, cli
     result = cli("eval", str(dataset), str(path), "--out", str(tmp_path / "m.json"), "--frame", "fused=enu")
     assert result.returncode == 0, result.stderr
     assert json.loads((tmp_path / "m.json").read_text())["methods"]["fused"]["ate_m"] is not None
+
+
+def _drifting_vio(dataset, path, seed, q=0.02, yaw_deg=30.0, offset=(4.0, -2.0, 0.5)):
+    """A VIO-like estimate in its own gauge: truth turned by `yaw_deg` and shifted, plus a random-walk
+    drift from zero at the first pose (σ `q` per step per axis), with the covariance that drift has."""
+    truth = TruthReader(dataset).groundtruth()
+    rng = np.random.default_rng(seed)
+    R = Rotation.from_euler("z", yaw_deg, degrees=True)
+    M = R.as_matrix()
+    drift = np.zeros(3)
+    estimates = []
+    for k, i in enumerate(range(0, len(truth.t), 10)):
+        if k:
+            drift = drift + rng.normal(0.0, q, 3)
+        x, y, z, w = (R * Rotation.from_quat(truth.quat_wxyz[i][[1, 2, 3, 0]])).as_quat()
+        cov = np.diag([max(k, 1e-6) * q ** 2] * 3 + [1e-4, 1e-4, 1e-3])
+        cov[:3, :3] = M @ cov[:3, :3] @ M.T
+        estimates.append(PoseEstimate(float(truth.t[i]), R.apply(truth.position_world[i] + drift) + offset,
+                                      [w, x, y, z], cov))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_tum_estimates(path, estimates)
+    return path
+
+
+def test_vio_nees_is_scored_in_its_own_gauge(dataset, tmp_path):
+    """A VIO's covariance describes its drift from its first pose: scored there, a consistent one gives
+    NEES ≈ 3 (3 dof); after a whole-trajectory fit, which takes most of the drift out, it would be far less."""
+    values = []
+    for s in range(10):
+        path = _drifting_vio(dataset, tmp_path / f"drift{s}" / "vo_imu.txt", s)
+        values.append(evaluate(dataset, [path])[0]["methods"]["vo_imu"]["nees_mean"])
+    assert 2.0 < np.median(values) < 4.5, values  # one random walk's mean NEES spreads widely: the median

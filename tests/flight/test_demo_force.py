@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from skytwin.flight.demo import run_demo
 from skytwin.core.errors import SkytwinError
+from skytwin.flight.demo import run_demo
 
 
 def test_demo_force_keeps_a_foreign_folder(tmp_path):

@@ -11,9 +11,9 @@ import stat
 import pytest
 
 from skytwin.app import cli
-from skytwin.flight.run import _check_writable
 from skytwin.core.errors import DatasetError
 from skytwin.core.scenario import load_scenario
+from skytwin.flight.run import _check_writable
 from skytwin.io.marker import MARKER_NAME, check_replaceable, has_marker
 from skytwin.io.writer import DatasetMeta, DatasetWriter
 

@@ -178,7 +178,7 @@ def camera_base(tmp_path_factory) -> Path:
 def _argv(case: Case, work: Path) -> list[str]:
     ds, traj = str(work / "ds"), str(work / "traj.txt")
     if case.verb == "eval":
-        return ["eval", ds, traj, "--out", str(work / "metrics.json")]
+        return ["eval", ds, traj, "--out", str(work / "metrics.json"), "--frame", "traj=enu"]
     if case.verb == "vio":
         return ["vio", ds, "--out", str(work / "vio.txt"), "--no-progress"]
     mode = case.verb.removeprefix("fuse_")
