@@ -28,7 +28,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "pose graph")
     parser.add_argument("--dataset", choices=("png", "none"), default="png",
                         help="png (default): record the dataset with its images; none: no images (trajectories, "
-                        "metrics, figures and the small sensor CSVs only, about 1 %% of the disk; the same numbers)")
+                        "metrics, figures and the small sensor CSVs only, a few %% of the disk; the same numbers)")
     parser.add_argument("--realtime", action="store_true", help="pace the flight (every online estimator and the "
                         "link) at sensor rate")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
