@@ -11,13 +11,12 @@ that seed alone, so growing `count` later adds sequences without changing the ex
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import AfterValidator, Field
 
-from skytwin.core.config import StrictModel, load_yaml, validate
+from skytwin.core.config import StrictModel, load_yaml, resolve_shipped, shipped_names, validate
 from skytwin.core.errors import ConfigError
 
 
@@ -168,21 +167,12 @@ class BatchSpec(StrictModel):
 
 def batch_spec_names() -> list[str]:
     """The batch specs shipped in skytwin.assets/batch."""
-    folder = resources.files("skytwin.assets") / "batch"
-    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    return shipped_names("batch")
 
 
 def resolve_spec_path(name_or_path: str | Path) -> Path:
-    """A YAML path as given, or a shipped spec by name (`example`)."""
-    text = str(name_or_path)
-    path = Path(text)
-    if text.endswith((".yaml", ".yml")) or path.exists():
-        return path
-    resource = resources.files("skytwin.assets") / "batch" / f"{text}.yaml"
-    if not resource.is_file():
-        raise ConfigError(f"batch spec {text!r}: no such shipped spec (known: {', '.join(batch_spec_names())}) "
-                          "or file")
-    return Path(str(resource))
+    """A YAML path as given, or a shipped batch spec by name (`example`)."""
+    return resolve_shipped(name_or_path, "batch", "batch spec")[0]
 
 
 def load_batch_spec(name_or_path: str | Path) -> tuple[BatchSpec, Path]:

@@ -89,3 +89,26 @@ def validate_flags(model: type[ModelT], data: dict[str, Any], flags: dict[str, s
             field = str(item["loc"][0]) if item["loc"] else "<root>"
             parts.append(f"{flags.get(field, field)} {item.get('input')!r}: {item['msg'].lower()}")
         raise ConfigError("; ".join(parts)) from None
+
+
+def shipped_names(folder: str) -> list[str]:
+    """The YAML files shipped in `skytwin.assets/<folder>`, by name (no suffix)."""
+    from importlib import resources
+
+    return sorted(p.name[: -len(".yaml")] for p in (resources.files("skytwin.assets") / folder).iterdir()
+                  if p.name.endswith(".yaml"))
+
+
+def resolve_shipped(name_or_path: str | Path, folder: str, kind: str) -> tuple[Path, bool]:
+    """(path, shipped) of a YAML file given by path, or of a file shipped in `skytwin.assets/<folder>` given
+    by name; ConfigError naming the `kind` ("scenario", "batch spec", ...) and the known names otherwise."""
+    from importlib import resources
+
+    text = str(name_or_path)
+    path = Path(text)
+    if text.endswith((".yaml", ".yml")) or path.exists():
+        return path, False
+    resource = resources.files("skytwin.assets") / folder / f"{text}.yaml"
+    if not resource.is_file():
+        raise ConfigError(f"{kind} {text!r}: no such {kind} (known: {', '.join(shipped_names(folder))}) or file")
+    return Path(str(resource)), True

@@ -24,14 +24,13 @@ Sensor defaults and their sources:
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from skytwin.core.config import StrictModel, load_yaml, validate
+from skytwin.core.config import StrictModel, load_yaml, resolve_shipped, shipped_names, validate
 from skytwin.core.errors import ConfigError
 from skytwin.core.seeding import stream_rng
 
@@ -308,8 +307,8 @@ class Scenario(StrictModel):
         try:
             TwinEkfOptions.model_validate(value)
         except ValidationError as error:
-            problems = "; ".join(f"{'.'.join(str(p) for p in item['loc'])}: {item['msg']} (got {item.get('input')!r})"
-                                 for item in error.errors())
+            problems = "; ".join(f"twin_ekf.{'.'.join(str(p) for p in item['loc'])}: {item['msg']} "
+                                 f"(got {item.get('input')!r})" for item in error.errors())
             raise ValueError(problems) from None
         return value
 
@@ -329,21 +328,13 @@ class Scenario(StrictModel):
 
 def scenario_names() -> list[str]:
     """The scenarios shipped in skytwin.assets/scenarios."""
-    folder = resources.files("skytwin.assets") / "scenarios"
-    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    return shipped_names("scenarios")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a shipped scenario by name (`default`, `paper`, ...) or a YAML file by path."""
-    text = str(name_or_path)
-    path = Path(text)
-    if text.endswith((".yaml", ".yml")) or path.exists():
-        data, source = load_yaml(path), str(path)
-    else:
-        resource = resources.files("skytwin.assets") / "scenarios" / f"{text}.yaml"
-        if not resource.is_file():
-            raise ConfigError(f"scenario {text!r}: no such scenario (known: {', '.join(scenario_names())}) or file")
-        data, source = load_yaml(Path(str(resource))), f"scenario {text!r}"
+    path, shipped = resolve_shipped(name_or_path, "scenarios", "scenario")
+    data, source = load_yaml(path), (f"scenario {str(name_or_path)!r}" if shipped else str(path))
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     return validate(Scenario, data, source)

@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, Field, ValidationError
 
-from skytwin.core.config import StrictModel, load_yaml, validate
+from skytwin.core.config import StrictModel, load_yaml, resolve_shipped, shipped_names, validate
 from skytwin.core.errors import ConfigError
 from skytwin.core.scenario import Scenario, load_scenario
 from skytwin.study.seeds import parse_seeds
@@ -91,22 +90,13 @@ class CellPlan(BaseModel):
 
 
 def study_spec_names() -> list[str]:
-    """The specs shipped in skytwin.assets/studies."""
-    folder = resources.files("skytwin.assets") / "studies"
-    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    """The study specs shipped in skytwin.assets/studies."""
+    return shipped_names("studies")
 
 
 def resolve_study_path(name_or_path: str | Path) -> Path:
-    """A YAML path as given, or a shipped spec by name (`smoke`)."""
-    text = str(name_or_path)
-    path = Path(text)
-    if text.endswith((".yaml", ".yml")) or path.exists():
-        return path
-    resource = resources.files("skytwin.assets") / "studies" / f"{text}.yaml"
-    if not resource.is_file():
-        raise ConfigError(f"study spec {text!r}: no such shipped spec (known: {', '.join(study_spec_names())}) "
-                          "or file")
-    return Path(str(resource))
+    """A YAML path as given, or a shipped study spec by name (`smoke`)."""
+    return resolve_shipped(name_or_path, "studies", "study spec")[0]
 
 
 def load_study_spec(name_or_path: str | Path) -> tuple[StudySpec, Path, str]:

@@ -69,7 +69,7 @@ def test_bad_spec_fields(tmp_path) -> None:
         _plan(_spec(tmp_path, "name: t\nscenarios: [default, default]\nseeds: [1000]\n"))
     with pytest.raises(ConfigError, match="nosuch"):
         _plan(_spec(tmp_path, "name: t\nscenarios: [nosuch]\nseeds: [1000]\n"))
-    with pytest.raises(ConfigError, match="no such shipped spec"):
+    with pytest.raises(ConfigError, match="no such study spec"):
         load_study_spec("nosuch-spec")
 
 
