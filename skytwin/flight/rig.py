@@ -119,11 +119,6 @@ class Rig:
         return rgbd
 
     # -- what the rig's parts are --------------------------------------------------------------------------
-    @property
-    def intrinsics(self):
-        """The rendered intrinsics (the camera's; the scenario's without one)."""
-        return self.camera.intrinsics if self.camera is not None else camera_intrinsics(self.scenario)
-
     def driver(self, source=None):
         """A `FlightDriver` flying the mission; its controller is tuned on the nominal model, as a real one
         is, and closed on `source` (default: the truth, for plain dataset generation)."""
