@@ -94,6 +94,7 @@ class OnlineGpsVio:
         self._latest: dict[str, tuple[PoseEstimate, gtsam.Pose3]] = {}  # method → (keyframe output, V_k⁻¹)
         self.gps_dropped: list[str] = []
         self.failed: dict[str, str] = {}  #: method → why it stopped
+        self._fixes_taken = 0  #: raw fixes already handed out by `fixes_measurement`
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def add_imu(self, sample: ImuSample) -> None:
@@ -182,6 +183,30 @@ class OnlineGpsVio:
         v_body = np.asarray(nav.pose().rotation().unrotate(np.asarray(nav.velocity())))
         return PoseEstimate(float(t), np.asarray(pose.translation()), np.array([q.w(), q.x(), q.y(), q.z()]),
                             cov, velocity, status=out.status), v_body
+
+    def fixes_measurement(self, t: float, carrier: PoseEstimate) -> PoseEstimate:
+        """The raw-GPS measurement at `t` [s] for the twin EKF (`measurement: gps_fixes`).
+
+        Position: the newest fix that has arrived (t_fix + latency ≤ t) and was not handed out before, carried
+        from its time of validity to `t` along `carrier`'s ENU velocity (0.1–0.2 s at a few m/s: the shift
+        is metres' worth of nothing but timing); NaN when no new fix has arrived. Its covariance is the
+        receiver's own, diag(eph², eph², epv²). Attitude and its covariance are `carrier`'s (the robust
+        graph's estimate: the VIO's attitude in ENU), which the GPS position faults do not move."""
+        arrived = int(np.searchsorted(self.gps.t + self.gps.latency_s, t + 1e-9, side="right"))
+        cov = np.array(carrier.covariance, dtype=float)
+        cov[:3, :] = np.nan
+        cov[:, :3] = np.nan
+        position = np.full(3, np.nan)
+        if arrived > self._fixes_taken:
+            i = arrived - 1
+            velocity = carrier.velocity_world
+            shift = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float) * (t - self.gps.t[i])
+            position = self.gps.enu[i] + (shift if np.isfinite(shift).all() else 0.0)
+            cov[:3, :] = 0.0
+            cov[:, :3] = 0.0
+            cov[:3, :3] = self.gps.covariance(i)
+            self._fixes_taken = arrived
+        return PoseEstimate(float(t), position, carrier.quat_wxyz, cov, None, status="gps_fix")
 
     def _vio_now(self, t: float) -> gtsam.NavState | None:
         """The VIO's state (VIO frame) at its last IMU sample, integrated ahead over the queued samples ≤ t."""

@@ -97,6 +97,7 @@ class TwinEkfRecord:
     window_alarm: bool = False
     rolled_back: int = 0  #: steps replayed without their position measurement on an alarm
     reanchored: bool = False  #: velocity or attitude taken from the measurement (gate failed)
+    reason: str = ""  #: why, at a transition (alarm, recovery, reset, the twin's re-sync); no commas
 
 
 def paper_position_r(sigma_along: float, sigma_cross: float, sigma_up: float, heading_rad: float) -> np.ndarray:
@@ -145,12 +146,19 @@ class TwinEkf:
         self.window_gate = float(chi2.ppf(o.window_p, 3 * o.window))
         self.cusum = Cusum(o.cusum_k, o.cusum_h)
         self.nis_window: deque[float] = deque(maxlen=o.window)
+        self.recent_nis: deque[float] = deque(maxlen=o.recover_count)  #: for `recover_on_window`
+        self.recover_gate = float(chi2.ppf(o.window_p, 3 * o.recover_count))
         self.t: float | None = None
         self.p = np.zeros(3)
         self.v = np.zeros(3)
         self.R = Rotation.identity()
         self.b = np.zeros(3)
-        self.P = np.eye(12)
+        #: the receiver's slow error [m, ENU], a state only when the measurement is the raw GPS fixes
+        self.gps_bias_state = o.measurement == "gps_fixes"
+        self.n = 15 if self.gps_bias_state else 12
+        self.bg = np.zeros(3)
+        self.gps_sigma = np.array([o.r_along_sigma_m, o.r_cross_sigma_m, o.r_vertical_sigma_m])
+        self.P = np.eye(self.n)
         self.fault = False
         self.ok_run = 0
         self.prev_twin: PoseEstimate | None = None
@@ -165,11 +173,12 @@ class TwinEkf:
         self.gated_since: float | None = None
 
     def _snapshot(self) -> tuple:
-        return (self.t, self.p.copy(), self.v.copy(), self.R, self.b.copy(), self.P.copy(), self.prev_twin)
+        return (self.t, self.p.copy(), self.v.copy(), self.R, self.b.copy(), self.P.copy(), self.prev_twin,
+                self.bg.copy())
 
     def _restore(self, snap: tuple) -> None:
-        self.t, p, v, self.R, b, P, self.prev_twin = snap
-        self.p, self.v, self.b, self.P = p.copy(), v.copy(), b.copy(), P.copy()
+        self.t, p, v, self.R, b, P, self.prev_twin, bg = snap
+        self.p, self.v, self.b, self.P, self.bg = p.copy(), v.copy(), b.copy(), P.copy(), bg.copy()
 
     # -- model ----------------------------------------------------------------------------------------
     def _q(self, dt: float, stale: bool) -> np.ndarray:
@@ -178,7 +187,14 @@ class TwinEkf:
                             np.full(3, markov_q(o.q_velocity_sigma_m_s, o.q_velocity_beta_hz, dt)),
                             np.full(3, markov_q(o.q_attitude_sigma_rad, o.q_attitude_beta_hz, dt))])
         q = q * (o.stale_q_scale if stale else 1.0)
-        return np.diag(np.concatenate([q, np.full(3, markov_q(o.q_accel_sigma_m_s2, o.q_accel_beta_hz, dt))]))
+        q = np.concatenate([q, np.full(3, markov_q(o.q_accel_sigma_m_s2, o.q_accel_beta_hz, dt))])
+        if self.gps_bias_state:
+            q = np.concatenate([q, [markov_q(s, 1.0 / o.gps_bias_tau_s, dt) for s in self._gps_bias_sigma()]])
+        return np.diag(q)
+
+    def _gps_bias_sigma(self) -> np.ndarray:
+        """Stationary 1-σ [m] of the receiver's slow error per ENU axis: the slow share of its reported σ."""
+        return self.gps_sigma * np.sqrt(1.0 - self.options.gps_white_fraction)
 
     def _initialise(self, z: PoseEstimate) -> None:
         o = self.options
@@ -188,11 +204,14 @@ class TwinEkf:
         self.v = v.copy() if v is not None else np.zeros(3)
         self.R = _rot(z.quat_wxyz)
         cov = np.asarray(z.covariance, dtype=float)
-        P = np.zeros((12, 12))
+        P = np.zeros((self.n, self.n))
         P[:3, :3] = cov[:3, :3] if np.isfinite(cov[:3, :3]).all() else np.eye(3) * o.r_vertical_sigma_m ** 2
+        if self.gps_bias_state:  # the first fix's error is split between the position and the receiver's bias
+            self.gps_sigma = np.sqrt(np.maximum(np.diag(P[:3, :3]), 1e-6))
+            P[12:, 12:] = np.diag(self._gps_bias_sigma() ** 2)
         P[3:6, 3:6] = np.eye(3) * (o.r_velocity_sigma_m_s if v is not None else o.init_velocity_sigma_m_s) ** 2
         P[6:9, 6:9] = cov[3:, 3:] if np.isfinite(cov[3:, 3:]).all() else np.eye(3) * o.r_attitude_sigma_rad ** 2
-        P[9:, 9:] = np.eye(3) * o.q_accel_sigma_m_s2 ** 2
+        P[9:12, 9:12] = np.eye(3) * o.q_accel_sigma_m_s2 ** 2
         self.P = P
 
     def propagate(self, t: float, twin: TwinStep | None) -> bool:
@@ -220,12 +239,16 @@ class TwinEkf:
             self.p = self.p + self.v * dt
         phi = float(np.exp(-o.q_accel_beta_hz * dt))
         self.b = phi * self.b
-        F = np.eye(12)
+        F = np.eye(self.n)
         F[:3, 3:6] = np.eye(3) * dt
         if fresh:  # without the twin there is no model error to integrate
-            F[:3, 9:] = np.eye(3) * 0.5 * dt * dt
-            F[3:6, 9:] = np.eye(3) * dt
-        F[9:, 9:] = np.eye(3) * phi
+            F[:3, 9:12] = np.eye(3) * 0.5 * dt * dt
+            F[3:6, 9:12] = np.eye(3) * dt
+        F[9:12, 9:12] = np.eye(3) * phi
+        if self.gps_bias_state:
+            phi_g = float(np.exp(-dt / o.gps_bias_tau_s))
+            self.bg = phi_g * self.bg
+            F[12:, 12:] = np.eye(3) * phi_g
         self.P = F @ self.P @ F.T + self._q(dt, stale=not fresh)
         if self.fault:
             self.P[:3, :3] += np.eye(3) * o.fault_q_position_m2_s * dt
@@ -241,8 +264,10 @@ class TwinEkf:
         self.p = self.p + dx[:3]
         self.v = self.v + dx[3:6]
         self.R = Rotation.from_rotvec(dx[6:9]) * self.R
-        self.b = self.b + dx[9:]
-        I_KH = np.eye(12) - K @ H
+        self.b = self.b + dx[9:12]
+        if self.gps_bias_state:
+            self.bg = self.bg + dx[12:]
+        I_KH = np.eye(self.n) - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ Rm @ K.T  # Joseph form
         self.P = 0.5 * (self.P + self.P.T)
 
@@ -253,9 +278,9 @@ class TwinEkf:
         self.P[:, block] = 0.0
         self.P[block, block] = Rm
         if block.start == 3:  # the twin's model error b is unknown again
-            self.P[9:, :] = 0.0
-            self.P[:, 9:] = 0.0
-            self.P[9:, 9:] = np.eye(3) * self.options.q_accel_sigma_m_s2 ** 2
+            self.P[9:12, :] = 0.0
+            self.P[:, 9:12] = 0.0
+            self.P[9:12, 9:12] = np.eye(3) * self.options.q_accel_sigma_m_s2 ** 2
             self.b = np.zeros(3)
 
     def _reset_position(self, z: PoseEstimate, Rm: np.ndarray) -> None:
@@ -263,14 +288,22 @@ class TwinEkf:
         self._reanchor(slice(0, 3), Rm)
         self.p = np.asarray(z.position_world, dtype=float).copy()
         self._reanchor(slice(3, 6), np.eye(3) * self.options.init_velocity_sigma_m_s ** 2)
+        if self.gps_bias_state:  # the fix is taken whole: the receiver's slow error is unknown again
+            self._reanchor(slice(12, 15), np.diag(self._gps_bias_sigma() ** 2))
+            self.bg = np.zeros(3)
 
     def _innovation(self, nu: np.ndarray, H: np.ndarray, Rm: np.ndarray) -> tuple[float, np.ndarray]:
         S = H @ self.P @ H.T + Rm
         return float(nu @ np.linalg.solve(S, nu)), S
 
     def position_r(self, z: PoseEstimate) -> np.ndarray:
+        """R of the position block [m²]. For raw fixes it is the white share of the receiver's reported
+        covariance (the slow share is the bias state's), and the fix's eph/epv set that state's σ."""
         o = self.options
         cov = np.asarray(z.covariance, dtype=float)[:3, :3]
+        if self.gps_bias_state and np.isfinite(cov).all():
+            self.gps_sigma = np.sqrt(np.maximum(np.diag(cov), 1e-6))
+            return cov * o.gps_white_fraction + np.eye(3) * o.r_floor_m ** 2
         if o.r_model == "paper" or not np.isfinite(cov).all():
             heading = float(np.arctan2(self.v[1], self.v[0]))
             return paper_position_r(o.r_along_sigma_m, o.r_cross_sigma_m, o.r_vertical_sigma_m, heading)
@@ -336,7 +369,7 @@ class TwinEkf:
         v = _velocity(z)
         vb = self._velocity_body
         # attitude first: a body-frame velocity is compared through the attitude
-        H = np.zeros((3, 12))
+        H = np.zeros((3, self.n))
         H[:, 6:9] = np.eye(3)
         Rm = cov[3:, 3:] if np.isfinite(cov[3:, 3:]).all() else np.eye(3) * o.r_attitude_sigma_rad ** 2
         nu = (_rot(z.quat_wxyz) * self.R.inv()).as_rotvec()
@@ -349,7 +382,7 @@ class TwinEkf:
             rec.reanchored = True
         if v is None and vb is not None and np.isfinite(vb).all():
             Rt = self.R.as_matrix().T
-            H = np.zeros((3, 12))
+            H = np.zeros((3, self.n))
             H[:, 3:6] = Rt
             H[:, 6:9] = Rt @ np.array([[0.0, -self.v[2], self.v[1]], [self.v[2], 0.0, -self.v[0]],
                                        [-self.v[1], self.v[0], 0.0]])
@@ -365,7 +398,7 @@ class TwinEkf:
                 rec.reanchored = True
                 self.last_velocity_t = float(z.t)
         if v is not None:
-            H = np.zeros((3, 12))
+            H = np.zeros((3, self.n))
             H[:, 3:6] = np.eye(3)
             Rm = np.eye(3) * o.r_velocity_sigma_m_s ** 2
             nu = v - self.v
@@ -383,10 +416,17 @@ class TwinEkf:
 
     def _position(self, z: PoseEstimate, rec: TwinEkfRecord) -> None:
         o = self.options
-        H = np.zeros((3, 12))
+        z_p = np.asarray(z.position_world, dtype=float)
+        if not np.isfinite(z_p).all():  # no new fix at this step (raw fixes come at the receiver's rate)
+            rec.decision = "fault_hold" if self.fault else "no_fix"
+            return
+        H = np.zeros((3, self.n))
         H[:, :3] = np.eye(3)
         Rm = self.position_r(z)
-        nu = np.asarray(z.position_world, dtype=float) - self.p
+        nu = z_p - self.p
+        if self.gps_bias_state:  # z = p + b_gps + white
+            H[:, 12:] = np.eye(3)
+            nu = nu - self.bg
         nis, S = self._innovation(nu, H, Rm)
         rec.nis_position = nis
         passes = nis <= self.gate3
@@ -394,6 +434,7 @@ class TwinEkf:
         self.cusum.pos = np.minimum(self.cusum.pos, o.cusum_cap)
         self.cusum.neg = np.minimum(self.cusum.neg, o.cusum_cap)
         self.nis_window.append(min(nis, 10.0 * self.gate3))
+        self.recent_nis.append(nis)
         window_alarm = len(self.nis_window) == o.window and sum(self.nis_window) > self.window_gate
         rec.window_nis = float(sum(self.nis_window))
         cusum_alarm = self.cusum.level > o.cusum_h
@@ -406,18 +447,23 @@ class TwinEkf:
                 self.cusum.reset()
                 self._reset_position(z, Rm)
                 rec.decision = "position_reset"
+                rec.reason = f"no velocity aid for {unaided:.1f} s in a fault: position from the measurement"
                 return
             # consistent again: the gate passed `recover_count` times in a row, and either the CUSUM has run
-            # down or (`recover_on_window`) the window NIS is back inside its quantile — a measurement that
-            # keeps a small leftover offset (a pose graph that absorbed part of a ramp lets it go slowly)
-            # would otherwise hold the CUSUM up forever
-            window_ok = (o.recover_on_window and len(self.nis_window) == o.window
-                         and sum(self.nis_window) <= self.window_gate)
+            # down or (`recover_on_window`) those innovations' summed NIS is inside its χ²(3·count) quantile at
+            # `window_p`. After a long hold the state carries a legitimate offset against the measurement (the
+            # receiver's slow error moved while unobserved; a pose graph lets a fault it absorbed go slowly):
+            # consistent but not zero-mean, it would hold the CUSUM up forever
+            window_ok = (o.recover_on_window and len(self.recent_nis) == o.recover_count
+                         and sum(self.recent_nis) <= self.recover_gate)
             if self.ok_run >= o.recover_count and (self.cusum.level < o.recover_level or window_ok):
                 self.fault = False
                 self.nis_window.clear()
                 self.cusum.reset()
                 rec.decision = "recovered"
+                rec.reason = (f"gate passed {self.ok_run} times in a row and CUSUM {self.cusum.level:.2f}"
+                              f" < {o.recover_level:g}" if not window_ok else
+                              f"gate passed {self.ok_run} times in a row and the window NIS is consistent")
                 self._update(nu, H, Rm)
             else:
                 rec.decision = "fault_hold"
@@ -428,11 +474,15 @@ class TwinEkf:
             self.fault_since = float(z.t)
             rec.window_alarm = window_alarm and not cusum_alarm
             rec.decision = "drift_alarm"
+            rec.reason = (f"CUSUM {self.cusum.level:.1f} > {o.cusum_h:g}" if cusum_alarm else
+                          f"window NIS {rec.window_nis:.0f} > {self.window_gate:.0f}")
             return
         if not passes:
             if self.gated_since is None:
                 self.gated_since = float(z.t)
             if not aided and float(z.t) - self.gated_since > o.max_fault_unaided_s:
+                rec.reason = (f"gated for {float(z.t) - self.gated_since:.1f} s without velocity aid:"
+                              " position from the measurement")
                 self._reset_position(z, Rm)
                 self.gated_since = None
                 rec.decision = "position_reset"
@@ -460,6 +510,8 @@ class TwinEkf:
                 status = "position_rejected"
             elif rec.decision == "position_reset":
                 status = "position_reset"
+            elif rec.decision == "no_fix" and not rec.twin_fresh:
+                status = "twin_stale"
             elif not rec.twin_fresh:
                 status = "twin_stale"
         return PoseEstimate(t=float(self.t), position_world=self.p.copy(), quat_wxyz=_wxyz(self.R), covariance=cov,
@@ -468,9 +520,11 @@ class TwinEkf:
 
 def records_csv_text(records: list[TwinEkfRecord]) -> str:
     """Per-estimate decisions as CSV: `#timestamp [ns],decision,nis_position,nis_velocity,nis_attitude,
-    cusum,window_nis,fault,twin_fresh`."""
-    lines = ["#timestamp [ns],decision,nis_position,nis_velocity,nis_attitude,cusum,window_nis,fault,twin_fresh\n"]
+    cusum,window_nis,fault,twin_fresh,reason` (`reason` is empty except at a transition)."""
+    lines = ["#timestamp [ns],decision,nis_position,nis_velocity,nis_attitude,cusum,window_nis,fault,twin_fresh,"
+             "reason\n"]
     for r in records:
         lines.append(f"{int(round(r.t * 1e9))},{r.decision},{r.nis_position!r},{r.nis_velocity!r},"
-                     f"{r.nis_attitude!r},{r.cusum!r},{r.window_nis!r},{int(r.fault)},{int(r.twin_fresh)}\n")
+                     f"{r.nis_attitude!r},{r.cusum!r},{r.window_nis!r},{int(r.fault)},{int(r.twin_fresh)},"
+                     f"{r.reason.replace(',', ';')}\n")
     return "".join(lines)

@@ -26,7 +26,6 @@ twin_ekf:
   q_attitude_sigma_rad: 0.05
   q_attitude_beta_hz: 0.1
   r_model: estimate
-  r_floor_m: 0.7
   gate_p: 0.999
   cusum_k: 0.75
   cusum_h: 10.0

@@ -23,9 +23,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="truncate the scenario to S simulated seconds (default: its full length; the default "
                         "scenario's 125 s take about 2-3 min on 2 cores)")
     parser.add_argument("--seed", type=int, help="replace the scenario's seed")
-    parser.add_argument("--measurement", choices=("gps_vo_imu_naive", "gps_vo_imu"), default="gps_vo_imu_naive",
-                        help="the twin EKF's measurement: the paper's multimodal estimate (default) or our robust "
-                        "pose graph")
+    parser.add_argument("--measurement", choices=("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes"),
+                        default="gps_vo_imu_naive",
+                        help="the twin EKF's measurement: the paper's multimodal estimate (default), our robust "
+                        "pose graph, or the raw GPS fixes with a receiver-bias state in the EKF")
     parser.add_argument("--dataset", choices=("png", "none"), default="png",
                         help="png (default): record the dataset with its images; none: no images (trajectories, "
                         "metrics, figures and the small sensor CSVs only, a few %% of the disk; the same numbers)")

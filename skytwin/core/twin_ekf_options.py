@@ -13,7 +13,8 @@ from skytwin.core.config import StrictModel
 class TwinEkfOptions(StrictModel):
     """Options of the twin EKF (units in the names; σ are 1-σ; β are inverse time constants [1/s])."""
 
-    measurement: Literal["gps_vo_imu_naive", "gps_vo_imu"] = "gps_vo_imu_naive"
+    #: the estimate the filter fuses: a GPS/VIO pose graph, or the raw GPS fixes (with a bias state)
+    measurement: Literal["gps_vo_imu_naive", "gps_vo_imu", "gps_fixes"] = "gps_vo_imu_naive"
     # Q, eq. 19: q = σ²(1 − exp(−2βT)) per axis
     q_position_sigma_m: float = Field(0.02, gt=0.0)
     q_position_beta_hz: float = Field(0.1, gt=0.0)
@@ -44,7 +45,9 @@ class TwinEkfOptions(StrictModel):
     window_p: float = Field(0.9999, gt=0.5, lt=1.0)
     recover_level: float = Field(1.0, ge=0.0)
     recover_count: int = Field(10, ge=1)
-    recover_on_window: bool = False  #: also end a fault when the window NIS is consistent (see `_position`)
+    #: also end a fault when the last `recover_count` innovations, all inside the gate, have a consistent summed
+    #: NIS (χ²(3·recover_count) at `window_p`) though the CUSUM has not run down (see `TwinEkf._position`)
+    recover_on_window: bool = False
     fault_q_position_m2_s: float = Field(0.05, ge=0.0)
     #: a velocity or attitude innovation outside the gate re-anchors that block to the measurement (the VIO
     #: side is fault-free here; a twin that disagrees with it is the suspect)
@@ -55,5 +58,21 @@ class TwinEkfOptions(StrictModel):
     rollback: bool = True  #: on an alarm, replay since the drift's onset without its position measurements
     history: int = Field(1500, ge=1)  #: steps kept for the rollback (300 s at 5 Hz)
     rollback_min_s: float = Field(30.0, ge=0.0)  #: roll back at least this far [s] (a ramp hides in the noise)
+    # raw GPS fixes (`measurement: gps_fixes`): the receiver's reported σ (eph, eph, epv) split into a white
+    # share and a slow first-order Markov error, a state of its own. These are a receiver-class guess, not
+    # anything the simulator uses: NEO-M8N-class slow errors wander over minutes.
+    gps_white_fraction: float = Field(0.3, gt=0.0, le=1.0)  #: share of the reported variance that is white
+    gps_bias_tau_s: float = Field(120.0, gt=0.0)  #: correlation time of the slow share [s]
     # initial state
     init_velocity_sigma_m_s: float = Field(1.0, gt=0.0)
+
+
+#: TwinEkfOptions overrides per measurement, over the closed loop's own (a scenario's `twin_ekf` wins).
+#: Raw fixes come at the receiver's 1 Hz, not at the estimate rate, so counts are fixes: the drift window is
+#: 12 s, and a fault ends after 10 fixes inside the gate with a consistent summed NIS (PX4 and ArduPilot trust
+#: a source again after 10 s of passing innovations); the CUSUM need not run down, since after a hold the
+#: receiver's slow error has moved unobserved. No R floor: R is the receiver's own.
+MEASUREMENT_PROFILES: dict[str, dict] = {
+    "gps_fixes": {"r_floor_m": 0.0, "window": 12, "recover_count": 10, "recover_on_window": True,
+                  "fault_q_position_m2_s": 0.01},
+}

@@ -12,6 +12,9 @@ Per trajectory (method name = file stem, e.g. `gps_vo_imu.txt` → `gps_vo_imu`)
   does not describe); None without a cov file;
 - `fault_windows`: max and RMSE of the `ate_m` error inside `gps0/faults.csv` windows (None if none);
 - `outside_faults_rmse_m`: its RMSE outside them;
+- `after_faults_rmse_m`: its RMSE over [end + 30 s, end + 60 s) after each window, outside every window (None
+  if the flight ends before); `lifecycle`: the fault lifecycle from a `.decisions.csv` beside the trajectory
+  (`skytwin.eval.lifecycle`), for a method that writes one;
 - `poses_matched`, `trajectory_coverage`, `truth_coverage`: what the scores rest on (skytwin.eval.coverage).
 Everything except `timing` is deterministic.
 """
@@ -27,6 +30,7 @@ import numpy as np
 
 from skytwin.core.errors import DatasetError, EvalError, SkytwinError
 from skytwin.eval.coverage import coverage, require_coverage
+from skytwin.eval.lifecycle import after_windows, lifecycle_metrics, read_decisions
 from skytwin.eval.metrics import (
     anchor_at_first_pose,
     associate,
@@ -135,9 +139,23 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         "fault_windows": ({"max_m": _finite_or_none(norms[inside].max()),
                            "rmse_m": _finite_or_none(rmse(norms[inside]))} if inside.any() else None),
         "outside_faults_rmse_m": _finite_or_none(rmse(norms[~inside])) if (~inside).any() else None,
+        **_after_faults(t, norms, inside, windows, path),
         **coverage(traj.t, t, truth.t),
     }
     return MethodResult(name, metrics, t, err, sigma, aligned)
+
+
+def _after_faults(t: np.ndarray, norms: np.ndarray, inside: np.ndarray, windows: list[tuple[float, float]],
+                  path: Path) -> dict[str, Any]:
+    """`after_faults_rmse_m`, and `lifecycle` when the method wrote its decisions (module docstring)."""
+    out: dict[str, Any] = {}
+    if windows:
+        after = window_mask(t, after_windows(windows)) & ~inside
+        out["after_faults_rmse_m"] = _finite_or_none(rmse(norms[after])) if after.any() else None
+    decisions = path.with_name(path.stem + ".decisions.csv")
+    if decisions.is_file():
+        out["lifecycle"] = lifecycle_metrics(*read_decisions(decisions), windows)
+    return out
 
 
 def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:

@@ -42,7 +42,8 @@ ROWS = ("t", "truth", "z", "ekf", "status", "twin", "setpoint")
 class LoopOptions:
     """The closed loop's settings (rates in Hz)."""
 
-    measurement: str = "gps_vo_imu_naive"  #: the twin EKF's measurement: gps_vo_imu_naive (paper) or gps_vo_imu
+    #: the twin EKF's measurement: gps_vo_imu_naive (paper), gps_vo_imu, or gps_fixes (the raw fixes)
+    measurement: str = "gps_vo_imu_naive"
     estimate_rate_hz: float = 10.0
     setpoint_rate_hz: float = 50.0
     twin: str = "process"  #: "process" (its own process over the signed link) or "in_process" (tests)
@@ -80,13 +81,18 @@ class FlightRecord:
     sample_frames: list = field(default_factory=list)  #: a few recorded RGB-D frames, for the report
 
 
+MEASUREMENTS = ("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes")
+
+
 def twin_ekf_options(scenario: Scenario, options: LoopOptions):
     """The loop's TwinEkfOptions: its defaults, then the scenario's `twin_ekf`, then the measurement chosen;
     a ConfigError naming the scenario for a bad field."""
     from skytwin.core.config import validate
+    from skytwin.core.twin_ekf_options import MEASUREMENT_PROFILES
     from skytwin.fusion.twin_ekf import TwinEkfOptions
 
-    data = {**options.ekf_options, **scenario.twin_ekf, "measurement": options.measurement}
+    data = {**options.ekf_options, **MEASUREMENT_PROFILES.get(options.measurement, {}), **scenario.twin_ekf,
+            "measurement": options.measurement}
     return validate(TwinEkfOptions, data, f"scenario {scenario.name!r}: twin_ekf")
 
 
@@ -210,7 +216,8 @@ class ClosedLoop:
         self.baseline.update_setpoint(setpoint)
 
     def on_estimate(self, t: float, d) -> None:
-        z, v_body = self.estimator.estimate_and_body_velocity(t, self.options.measurement)
+        raw = self.options.measurement == "gps_fixes"  # the robust graph carries the link and the attitude
+        z, v_body = self.estimator.estimate_and_body_velocity(t, "gps_vo_imu" if raw else self.options.measurement)
         self.rows["t"].append(t)
         self.rows["truth"].append(d.sim.state().position_world)  # scoring only, after the fact
         self.rows["setpoint"].append(_position(self.baseline.predict(t)))
@@ -223,7 +230,8 @@ class ClosedLoop:
             if np.isnan(self.armed_at_s):
                 self.armed_at_s = t
                 log.info("closed loop: estimator ready at t=%.2f s; motors armed", t)
-            measured = PoseEstimate(t, z.position_world, z.quat_wxyz, z.covariance, None, status=z.status)
+            measured = self.estimator.fixes_measurement(t, z) if raw else \
+                PoseEstimate(t, z.position_world, z.quat_wxyz, z.covariance, None, status=z.status)
             step = self.loop.step(z, measured=measured, velocity_body=v_body, t=t)
         out = step.output
         self.source.push(out)
@@ -279,8 +287,8 @@ def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None =
     from skytwin.flight.pacing import Pacer, progress_bar
 
     o = options or LoopOptions()
-    if o.measurement not in ("gps_vo_imu_naive", "gps_vo_imu"):
-        raise SkytwinError(f"closed loop: measurement must be gps_vo_imu_naive or gps_vo_imu, got {o.measurement!r}")
+    if o.measurement not in MEASUREMENTS:
+        raise SkytwinError(f"closed loop: measurement must be one of {', '.join(MEASUREMENTS)}, got {o.measurement!r}")
     wall0 = time.perf_counter()
     loop = ClosedLoop(scenario, out, work, o, pacer or Pacer(False))
     bar = progress_bar(progress, "1/3 flight", round(scenario.duration_s, 3), "sim-s")

@@ -57,7 +57,7 @@ class RunFlags(StrictModel):
     """`skytwin run` flags of a cell (None = run's default)."""
 
     duration: float | None = Field(None, gt=0.0, le=86400.0)
-    measurement: Literal["gps_vo_imu_naive", "gps_vo_imu"] | None = None
+    measurement: Literal["gps_vo_imu_naive", "gps_vo_imu", "gps_fixes"] | None = None
     dataset: Literal["png", "none"] | None = None
 
     def argv(self) -> list[str]:

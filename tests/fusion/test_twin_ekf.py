@@ -16,6 +16,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from skytwin.core.measurements import PoseEstimate
+from skytwin.core.twin_ekf_options import MEASUREMENT_PROFILES
 from skytwin.fusion.twin_ekf import TwinEkf, TwinEkfOptions, TwinStep, markov_q, paper_position_r, records_csv_text
 
 RAMP = (50.0, 150.0)  # s: 0.05 m/s east
@@ -209,3 +210,84 @@ def test_body_frame_velocity_measurement() -> None:
     assert all(np.isfinite(r.nis_velocity) for r in ekf.records[2:])
     assert err[window(ts, STEP)].max() < 1.0
     assert err[window(ts, RAMP)].max() < 1.5
+
+
+def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
+              slow_share: float = 0.9, tau_s: float = 60.0):
+    """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
+    GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
+    share and τ, not the filter's defaults) plus white noise plus the paper's faults."""
+    rng = np.random.default_rng(seed)
+    rate, dt = 10.0, 0.1
+    phi = np.exp(-1.0 / tau_s)
+    sig = np.array([eph, eph, epv])
+    gm = sig * np.sqrt(slow_share) * rng.standard_normal(3)
+    profile = MEASUREMENT_PROFILES["gps_fixes"]
+    ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", q_velocity_sigma_m_s=0.5, **profile))
+    ts, err, fix_err = [], [], []
+    for k in range(int(round(duration * rate)) + 1):
+        t = k * dt
+        p, v, yaw = truth(t)
+        position, cov = np.full(3, np.nan), np.full((6, 6), np.nan)
+        cov[3:, 3:] = np.eye(3) * 1e-4
+        if k % 10 == 0:
+            gm = phi * gm + sig * np.sqrt(slow_share * (1 - phi ** 2)) * rng.standard_normal(3)
+            offset = np.zeros(3)
+            if faults and RAMP[0] <= t < RAMP[1]:
+                offset[0] = 0.05 * (t - RAMP[0])
+            if faults and STEP[0] <= t < STEP[1]:
+                offset[0] = 10.0
+            position = p + gm + sig * np.sqrt(1 - slow_share) * rng.standard_normal(3) + offset
+            cov[:3, :3] = np.diag(sig ** 2)
+            cov[:3, 3:] = cov[3:, :3] = 0.0
+            fix_err.append((t, float(np.linalg.norm(position - p))))
+        z = PoseEstimate(t, position, quat(yaw + 0.005 * rng.standard_normal()), cov, None)
+        twin = None
+        if k > 0:
+            p0, v0, yaw0 = truth(t - dt)
+            bp, bv = p0 + 0.5 * rng.standard_normal(3), v0 + 0.05 * rng.standard_normal(3)
+            a_err = np.array([0.3, -0.2, 0.1])
+            pred = PoseEstimate(t, bp + (p - p0) + (bv - v0) * dt + 0.5 * a_err * dt ** 2, quat(yaw), np.eye(6) * 0.01,
+                                bv + (v - v0) + a_err * dt)
+            twin = TwinStep(pred, PoseEstimate(t - dt, bp, quat(yaw0), np.eye(6) * 0.01, bv))
+        vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3))
+        out = ekf.step(z, twin, velocity_body=vb)
+        ts.append(t)
+        err.append(float(np.linalg.norm(out.position_world - p)))
+    return np.array(ts), np.array(err), np.array(fix_err), ekf
+
+
+@pytest.fixture(scope="module")
+def fixes_run():
+    return fly_fixes(seed=4)
+
+
+def test_raw_fixes_carry_a_receiver_bias_state(fixes_run) -> None:
+    ts, err, fix_err, ekf = fixes_run
+    assert ekf.n == 15 and ekf.P.shape == (15, 15)
+    assert {r.decision for r in ekf.records} >= {"used", "no_fix", "drift_alarm", "recovered"}
+    calm = ts < RAMP[0]
+    fixes_calm = fix_err[fix_err[:, 0] < RAMP[0], 1]
+    assert np.sqrt(np.mean(err[calm][100:] ** 2)) < np.sqrt(np.mean(fixes_calm ** 2))
+
+
+def test_raw_fixes_lifecycle_ends(fixes_run) -> None:
+    """Detect, hold, recover: the step is held out, and each window is followed within 15 s by accepted
+    fixes; every transition says why."""
+    ts, err, fix_err, ekf = fixes_run
+    inside_step = window(ts, (STEP[0] + 2.0, STEP[1]))
+    assert err[inside_step].max() < 5.0  # the 10 m step is not followed
+    for _start, end in (RAMP, STEP):
+        used = [r.t for r in ekf.records if r.decision in ("used", "recovered") and r.t >= end]
+        assert used and used[0] - end <= 15.0
+    transitions = [r for r in ekf.records if r.decision in ("drift_alarm", "recovered", "position_reset")]
+    assert transitions and all(r.reason and "," not in r.reason for r in transitions)
+    assert ",reason" in records_csv_text(ekf.records).splitlines()[0]
+
+
+def test_raw_fixes_fault_free_no_long_hold() -> None:
+    ts, _err, _fix_err, ekf = fly_fixes(seed=5, faults=False)
+    alarms = [r.t for r in ekf.records if r.decision == "drift_alarm"]
+    assert len(alarms) <= 1
+    held = np.array([r.fault for r in ekf.records])
+    assert held.sum() * 0.1 <= 10.0
