@@ -209,6 +209,11 @@ class TwinEkf:
         if self.gps_bias_state:  # the first fix's error is split between the position and the receiver's bias
             self.gps_sigma = np.sqrt(np.maximum(np.diag(P[:3, :3]), 1e-6))
             P[12:, 12:] = np.diag(self._gps_bias_sigma() ** 2)
+            if o.takeoff_height_m is not None:  # on the pad: the height is known, the fix's offset is the bias
+                self.bg[2] = self.p[2] - o.takeoff_height_m
+                self.p[2] = o.takeoff_height_m
+                P[2, 2] = o.takeoff_height_sigma_m ** 2
+                P[14, 14] = o.gps_white_fraction * self.gps_sigma[2] ** 2 + o.takeoff_height_sigma_m ** 2
         P[3:6, 3:6] = np.eye(3) * (o.r_velocity_sigma_m_s if v is not None else o.init_velocity_sigma_m_s) ** 2
         P[6:9, 6:9] = cov[3:, 3:] if np.isfinite(cov[3:, 3:]).all() else np.eye(3) * o.r_attitude_sigma_rad ** 2
         P[9:12, 9:12] = np.eye(3) * o.q_accel_sigma_m_s2 ** 2
@@ -441,6 +446,14 @@ class TwinEkf:
         if self.fault:
             self.ok_run = self.ok_run + 1 if passes else 0
             unaided = float(z.t) - max(self.fault_since, self.last_velocity_t)
+            if o.max_hold_s is not None and float(z.t) - self.fault_since > o.max_hold_s:
+                self.fault = False
+                self.nis_window.clear()
+                self.cusum.reset()
+                self._reset_position(z, Rm)
+                rec.decision = "position_reset"
+                rec.reason = f"held {float(z.t) - self.fault_since:.1f} s > max_hold_s: position from the measurement"
+                return
             if unaided > o.max_fault_unaided_s:
                 self.fault = False
                 self.nis_window.clear()

@@ -3,6 +3,7 @@
 Per estimate z at time t, in the link's order:
 1. the estimate sent to the twin carries a NaN covariance (the vehicle's fault flag, as MAVLink marks an
    unusable covariance) while the EKF holds a position fault, so a faulted fix never re-synchronises it;
+   the first unflagged one after a hold re-synchronises it, and the EKF's record of that step says so;
 2. every predictor predicts t from earlier inputs, then takes the sent estimate (`Predictor.exchange`);
 3. the EKF's process input is the twin's prediction, differenced from the state the twin was re-synced to
    (`twin_step`), and the EKF fuses it with the measured estimate.
@@ -60,6 +61,7 @@ class TwinLoop:
     def __init__(self, predictors: Mapping[str, Predictor], ekf=None, twin: str = "twin") -> None:
         self.predictors, self.ekf, self.twin_name = dict(predictors), ekf, twin
         self.fault = False
+        self.held = False  #: the estimate sent at the previous step was flagged
         self.previous: PoseEstimate | None = None
 
     @property
@@ -72,6 +74,8 @@ class TwinLoop:
         body-frame velocity [m/s, FLU] for the EKF's velocity update; `t` the step's time when `z` is an
         older estimate carried forward, which stamps the flagged one)."""
         sent = flagged(z, t) if self.fault else z
+        resync = self.held and not self.fault  # the first unflagged estimate after a hold re-syncs the twin
+        self.held = self.fault
         twin = self.twin
         base_before = twin.base if twin is not None else None
         predictions = {name: p.exchange(sent) for name, p in self.predictors.items()}
@@ -81,6 +85,9 @@ class TwinLoop:
         out = self.ekf.step(measured if measured is not None else z,
                             twin_step(prediction, base_before, self.previous), velocity_body=velocity_body)
         self.fault, self.previous = out.status == "position_fault", prediction
+        if resync and self.ekf.records:
+            record = self.ekf.records[-1]
+            record.reason = "; ".join(r for r in (record.reason, "twin re-synced to the estimate") if r)
         return TwinLoopStep(out, predictions)
 
     def coast(self, t: float) -> TwinLoopStep:

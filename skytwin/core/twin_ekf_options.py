@@ -63,6 +63,13 @@ class TwinEkfOptions(StrictModel):
     # anything the simulator uses: NEO-M8N-class slow errors wander over minutes.
     gps_white_fraction: float = Field(0.3, gt=0.0, le=1.0)  #: share of the reported variance that is white
     gps_bias_tau_s: float = Field(120.0, gt=0.0)  #: correlation time of the slow share [s]
+    #: the launch pad's ENU height [m] where the body rests at the first estimate (a site fact, as the pose
+    #: graphs are given it): the first fix's vertical error goes into the receiver's bias, not the position
+    takeoff_height_m: float | None = None
+    takeoff_height_sigma_m: float = Field(0.1, gt=0.0)
+    #: a position fault held this long [s] ends with the position taken from the measurement (PX4-style reset:
+    #: the lifecycle ends even when the state carries an offset the gate will not pass); None = no limit
+    max_hold_s: float | None = Field(None, gt=0.0)
     # initial state
     init_velocity_sigma_m_s: float = Field(1.0, gt=0.0)
 
@@ -71,8 +78,9 @@ class TwinEkfOptions(StrictModel):
 #: Raw fixes come at the receiver's 1 Hz, not at the estimate rate, so counts are fixes: the drift window is
 #: 12 s, and a fault ends after 10 fixes inside the gate with a consistent summed NIS (PX4 and ArduPilot trust
 #: a source again after 10 s of passing innovations); the CUSUM need not run down, since after a hold the
-#: receiver's slow error has moved unobserved. No R floor: R is the receiver's own.
+#: receiver's slow error has moved unobserved. No R floor: R is the receiver's own. A hold ends after 120 s at
+#: the latest (longer than the paper's 100-s faults).
 MEASUREMENT_PROFILES: dict[str, dict] = {
     "gps_fixes": {"r_floor_m": 0.0, "window": 12, "recover_count": 10, "recover_on_window": True,
-                  "fault_q_position_m2_s": 0.01},
+                  "fault_q_position_m2_s": 0.01, "max_hold_s": 120.0},
 }

@@ -93,7 +93,16 @@ def twin_ekf_options(scenario: Scenario, options: LoopOptions):
 
     data = {**options.ekf_options, **MEASUREMENT_PROFILES.get(options.measurement, {}), **scenario.twin_ekf,
             "measurement": options.measurement}
+    if options.measurement == "gps_fixes":  # the launch pad, as the pose graphs are told it
+        data.setdefault("takeoff_height_m", takeoff_height_m())
     return validate(TwinEkfOptions, data, f"scenario {scenario.name!r}: twin_ekf")
+
+
+def takeoff_height_m() -> float:
+    """The body's ENU height [m] on the launch pad: the ground there plus the nominal model's rest height."""
+    from skytwin.vehicle.params import load_nominal_params
+
+    return LAUNCH_PAD_HEIGHT_M + load_nominal_params().body.box_size_m[2] / 2.0
 
 
 def online_estimator(rig):
@@ -103,7 +112,6 @@ def online_estimator(rig):
     resting on its box: the nominal model's height, not the truth's); never the vehicle's truth."""
     from skytwin.fusion.online import OnlineGpsVio
     from skytwin.fusion.options import PoseGraphOptions
-    from skytwin.vehicle.params import load_nominal_params
     from skytwin.vio.options import VioConfig
 
     scenario = rig.scenario
@@ -115,9 +123,8 @@ def online_estimator(rig):
                                      "closed-loop VIO config")
     origin = {"latitude": float(scenario.origin.latitude), "longitude": float(scenario.origin.longitude),
               "altitude": float(scenario.origin.altitude)}
-    rest_height_m = load_nominal_params().body.box_size_m[2] / 2.0
     return OnlineGpsVio(vio_config, origin, float(scenario.gps.latency_s),
-                        PoseGraphOptions(takeoff_height_m=LAUNCH_PAD_HEIGHT_M + rest_height_m),
+                        PoseGraphOptions(takeoff_height_m=takeoff_height_m()),
                         declination_deg=float(scenario.mag.declination_deg))
 
 

@@ -213,7 +213,7 @@ def test_body_frame_velocity_measurement() -> None:
 
 
 def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
-              slow_share: float = 0.9, tau_s: float = 60.0):
+              slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1], **overrides):
     """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
     GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
     share and τ, not the filter's defaults) plus white noise plus the paper's faults."""
@@ -222,7 +222,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
     phi = np.exp(-1.0 / tau_s)
     sig = np.array([eph, eph, epv])
     gm = sig * np.sqrt(slow_share) * rng.standard_normal(3)
-    profile = MEASUREMENT_PROFILES["gps_fixes"]
+    profile = {**MEASUREMENT_PROFILES["gps_fixes"], **overrides}
     ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", q_velocity_sigma_m_s=0.5, **profile))
     ts, err, fix_err = [], [], []
     for k in range(int(round(duration * rate)) + 1):
@@ -235,7 +235,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             offset = np.zeros(3)
             if faults and RAMP[0] <= t < RAMP[1]:
                 offset[0] = 0.05 * (t - RAMP[0])
-            if faults and STEP[0] <= t < STEP[1]:
+            if faults and STEP[0] <= t < step_end:
                 offset[0] = 10.0
             position = p + gm + sig * np.sqrt(1 - slow_share) * rng.standard_normal(3) + offset
             cov[:3, :3] = np.diag(sig ** 2)
@@ -291,3 +291,21 @@ def test_raw_fixes_fault_free_no_long_hold() -> None:
     assert len(alarms) <= 1
     held = np.array([r.fault for r in ekf.records])
     assert held.sum() * 0.1 <= 10.0
+
+
+def test_raw_fixes_hold_is_bounded() -> None:
+    """A step that never ends is held `max_hold_s` at most, then taken (the lifecycle always ends)."""
+    ts, _err, _fix_err, ekf = fly_fixes(seed=4, step_end=1e9, max_hold_s=60.0)
+    resets = [r for r in ekf.records if r.decision == "position_reset" and r.t > STEP[0]]
+    assert resets and resets[0].t - STEP[0] <= 60.0 + 5.0 and "max_hold_s" in resets[0].reason
+
+
+def test_raw_fixes_take_the_launch_pad_height() -> None:
+    """With the pad's height known, the first fix's vertical error goes into the receiver-bias state."""
+    ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", takeoff_height_m=0.1))
+    cov = np.full((6, 6), np.nan)
+    cov[:3, :3] = np.diag([2.12, 2.12, 3.6]) ** 2
+    cov[3:, 3:] = np.eye(3) * 1e-4
+    ekf.step(PoseEstimate(0.0, np.array([1.0, 2.0, 4.1]), quat(0.0), cov, None), None)
+    assert ekf.p[2] == pytest.approx(0.1) and ekf.bg[2] == pytest.approx(4.0)
+    assert ekf.P[2, 2] == pytest.approx(0.01)
