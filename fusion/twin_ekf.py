@@ -143,11 +143,18 @@ class TwinEkf:
             self.options = TwinEkfOptions()
         o = self.options
         self.gate3 = float(chi2.ppf(o.gate_p, 3))
-        self.window_gate = float(chi2.ppf(o.window_p, 3 * o.window))
-        self.cusum = Cusum(o.cusum_k, o.cusum_h)
+        #: the position axes the fault lifecycle watches: on raw fixes the horizontal ones; the height has a
+        #: gate of its own (as PX4 fuses GPS position and height apart: the receiver's vertical error is
+        #: larger and slower, and the VIO and the launch pad hold the height well)
+        self.position_axes = [0, 1] if o.measurement == "gps_fixes" else [0, 1, 2]
+        dof = len(self.position_axes)
+        self.position_gate = float(chi2.ppf(o.gate_p, dof))
+        self.height_gate = float(chi2.ppf(o.gate_p, 1))
+        self.window_gate = float(chi2.ppf(o.window_p, dof * o.window))
+        self.cusum = Cusum(o.cusum_k, o.cusum_h, axes=dof)
         self.nis_window: deque[float] = deque(maxlen=o.window)
         self.recent_nis: deque[float] = deque(maxlen=o.recover_count)  #: for `recover_on_window`
-        self.recover_gate = float(chi2.ppf(o.window_p, 3 * o.recover_count))
+        self.recover_gate = float(chi2.ppf(o.window_p, dof * o.recover_count))
         self.t: float | None = None
         self.p = np.zeros(3)
         self.v = np.zeros(3)
@@ -289,13 +296,16 @@ class TwinEkf:
             self.b = np.zeros(3)
 
     def _reset_position(self, z: PoseEstimate, Rm: np.ndarray) -> None:
-        """Unaided too long: position from the measurement; velocity and model error uncertain again."""
-        self._reanchor(slice(0, 3), Rm)
-        self.p = np.asarray(z.position_world, dtype=float).copy()
+        """Unaided or held too long: position from the measurement; velocity and model error uncertain again.
+        On raw fixes only the horizontal position is taken (the height keeps its own gate and bias), and the
+        receiver's horizontal slow error is unknown again."""
+        n = len(self.position_axes)
+        self._reanchor(slice(0, n), Rm[:n, :n])
+        self.p[:n] = np.asarray(z.position_world, dtype=float)[:n]
         self._reanchor(slice(3, 6), np.eye(3) * self.options.init_velocity_sigma_m_s ** 2)
-        if self.gps_bias_state:  # the fix is taken whole: the receiver's slow error is unknown again
-            self._reanchor(slice(12, 15), np.diag(self._gps_bias_sigma() ** 2))
-            self.bg = np.zeros(3)
+        if self.gps_bias_state:
+            self._reanchor(slice(12, 12 + n), np.diag(self._gps_bias_sigma()[:n] ** 2))
+            self.bg[:n] = 0.0
 
     def _innovation(self, nu: np.ndarray, H: np.ndarray, Rm: np.ndarray) -> tuple[float, np.ndarray]:
         S = H @ self.P @ H.T + Rm
@@ -419,26 +429,37 @@ class TwinEkf:
         if position:
             self._position(z, rec)
 
+    def _height(self, nu: np.ndarray, H: np.ndarray, Rm: np.ndarray) -> None:
+        """The fix's height on its own χ²₁ gate (raw fixes; see `position_axes`)."""
+        nis, _S = self._innovation(nu, H, Rm)
+        if nis <= self.height_gate:
+            self._update(nu, H, Rm)
+
     def _position(self, z: PoseEstimate, rec: TwinEkfRecord) -> None:
         o = self.options
         z_p = np.asarray(z.position_world, dtype=float)
         if not np.isfinite(z_p).all():  # no new fix at this step (raw fixes come at the receiver's rate)
             rec.decision = "fault_hold" if self.fault else "no_fix"
             return
-        H = np.zeros((3, self.n))
-        H[:, :3] = np.eye(3)
-        Rm = self.position_r(z)
-        nu = z_p - self.p
+        H_all = np.zeros((3, self.n))
+        H_all[:, :3] = np.eye(3)
+        R_all = self.position_r(z)
+        nu_all = z_p - self.p
         if self.gps_bias_state:  # z = p + b_gps + white
-            H[:, 12:] = np.eye(3)
-            nu = nu - self.bg
+            H_all[:, 12:] = np.eye(3)
+            nu_all = nu_all - self.bg
+        axes = self.position_axes
+        H, Rm, nu = H_all[axes], R_all[np.ix_(axes, axes)], nu_all[axes]
+        if len(axes) < 3 and not self.fault:
+            self._height(nu_all[2:], H_all[2:], R_all[2:, 2:])
+            nu = np.asarray(z_p - self.p - self.bg)[axes]  # after the height update
         nis, S = self._innovation(nu, H, Rm)
         rec.nis_position = nis
-        passes = nis <= self.gate3
+        passes = nis <= self.position_gate
         self.cusum.update(np.clip(nu / np.sqrt(np.diag(S)), -o.cusum_clip, o.cusum_clip))
         self.cusum.pos = np.minimum(self.cusum.pos, o.cusum_cap)
         self.cusum.neg = np.minimum(self.cusum.neg, o.cusum_cap)
-        self.nis_window.append(min(nis, 10.0 * self.gate3))
+        self.nis_window.append(min(nis, 10.0 * self.position_gate))
         self.recent_nis.append(nis)
         window_alarm = len(self.nis_window) == o.window and sum(self.nis_window) > self.window_gate
         rec.window_nis = float(sum(self.nis_window))
@@ -450,7 +471,7 @@ class TwinEkf:
                 self.fault = False
                 self.nis_window.clear()
                 self.cusum.reset()
-                self._reset_position(z, Rm)
+                self._reset_position(z, R_all)
                 rec.decision = "position_reset"
                 rec.reason = f"held {float(z.t) - self.fault_since:.1f} s > max_hold_s: position from the measurement"
                 return
@@ -458,7 +479,7 @@ class TwinEkf:
                 self.fault = False
                 self.nis_window.clear()
                 self.cusum.reset()
-                self._reset_position(z, Rm)
+                self._reset_position(z, R_all)
                 rec.decision = "position_reset"
                 rec.reason = f"no velocity aid for {unaided:.1f} s in a fault: position from the measurement"
                 return
@@ -496,7 +517,7 @@ class TwinEkf:
             if not aided and float(z.t) - self.gated_since > o.max_fault_unaided_s:
                 rec.reason = (f"gated for {float(z.t) - self.gated_since:.1f} s without velocity aid:"
                               " position from the measurement")
-                self._reset_position(z, Rm)
+                self._reset_position(z, R_all)
                 self.gated_since = None
                 rec.decision = "position_reset"
                 return

@@ -18,7 +18,8 @@ from skytwin.core.errors import StudyError
 from skytwin.study.aggregate import FinishedCell
 from skytwin.study.series import Band, error_bands
 
-TABLE_METRICS = ("ate_m", "rpe_10m", "nees_mean", "fault_windows.max_m", "outside_faults_rmse_m")
+TABLE_METRICS = ("ate_m", "rpe_10m", "nees_mean", "fault_windows.max_m", "outside_faults_rmse_m",
+                 "after_faults_rmse_m", "lifecycle.hold_s_max", "lifecycle.accepted_after_max_s")
 
 
 def json_safe(value: Any) -> Any:
