@@ -215,6 +215,31 @@ def metrics_table(metrics: dict) -> str:
     return "\n".join(rows)
 
 
+def lifecycle_section(out: Path, metrics: dict) -> list[str]:
+    """The twin EKF's fault lifecycle: its figures from metrics.json and every transition, with its reason,
+    from the decisions file (a user reads here when the filter stopped and started trusting the GPS)."""
+    md: list[str] = []
+    for name, m in metrics["methods"].items():
+        life = m.get("lifecycle")
+        path = out / "trajectories" / f"{name}.decisions.csv"
+        if not life or not path.is_file():
+            continue
+        after = ", ".join("never" if a is None else f"{a:.1f} s" for a in life["accepted_after_s"]) or "–"
+        md += [f"## Fault lifecycle: {name}", "",
+               f"{life['alarms']} drift alarm(s); longest hold {life['hold_s_max']:.1f} s; "
+               f"{life['hold_fraction']:.0%} of the steps in a hold; position measurements used again after each "
+               f"fault window's end: {after}. RMSE 30–60 s after the windows: "
+               + (f"{m['after_faults_rmse_m']:.3f} m." if m.get("after_faults_rmse_m") is not None else
+                  "n/a (the flight ends before)."),
+               "", "| t [s] | decision | why |", "|---|---|---|"]
+        for line in path.read_text().splitlines()[1:]:
+            cells = line.split(",")
+            if len(cells) > 9 and cells[9]:
+                md.append(f"| {int(cells[0]) * 1e-9:.1f} | {cells[1]} | {cells[9]} |")
+        md.append("")
+    return md
+
+
 def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult], flight, settings: dict,
                  note: str) -> tuple[Path, Path]:
     """Write figures, `report.md` and `report.html` into `out`."""
@@ -256,6 +281,7 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
           "inside the scenario's GPS fault windows that fall in the flight (– if none). The estimators read only "
           "sensor streams (live in the loop; the same streams are in `dataset/mav0/`), never truth; truth is "
           "read here, to score.", ""]
+    md += lifecycle_section(out, metrics)
     for title, text, img in sections:
         md += [f"## {title}", "", text, ""]
         if img is not None:
