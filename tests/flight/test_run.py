@@ -53,7 +53,7 @@ def test_metrics_schema_and_loose_ordering(run_out) -> None:
     keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
             "poses_matched", "trajectory_coverage", "truth_coverage"}
     for name, entry in m["methods"].items():
-        assert set(entry) == keys, name
+        assert set(entry) == keys | ({"lifecycle"} if name == "gps_vo_imu_twin" else set()), name
         assert entry["ate_m"] is not None and 0 <= entry["ate_m"] < 20.0, (name, entry["ate_m"])
     assert m["scenario"]["seed"] == 0 and m["scenario"]["duration_s"] == DURATION_S
     assert m["scenario"]["flight"]["control"] == "gps_vo_imu_twin"
@@ -220,3 +220,26 @@ def test_ctrl_c_mid_run_leaves_an_incomplete_marker(tmp_path) -> None:
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert not out.exists()
     assert "INTERRUPTED" in (tmp_path / "o.partial" / INCOMPLETE).read_text()
+
+
+def test_twin_ekf_on_raw_fixes_holds_and_recovers(tmp_path) -> None:
+    """`--measurement gps_fixes` through a 10 m GPS step at 8-14 s of 32 s: the twin EKF raises an alarm, says why,
+    and uses the fixes again within 15 s of the step's end; the lifecycle is in metrics.json and the report."""
+    out = tmp_path / "fixes"
+    golden = Path(__file__).parents[1] / "golden" / "step_8_14.yaml"
+    scenario = tmp_path / "step_8_14_32s.yaml"  # long enough for ten fixes after the step
+    scenario.write_text(golden.read_text().replace("duration_s: 20.0", "duration_s: 32.0"))
+    proc = subprocess.run([sys.executable, "-m", "skytwin.app.cli", "run", "--scenario", str(scenario),
+                           "--measurement", "gps_fixes", "--dataset", "none", "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    twin = m["methods"]["gps_vo_imu_twin"]
+    assert m["scenario"]["flight"]["ekf_measurement"] == "gps_fixes"
+    life = twin["lifecycle"]
+    assert life["alarms"] >= 1 and life["accepted_after_s"][0] is not None and life["accepted_after_s"][0] <= 15.0
+    assert twin["fault_windows"]["max_m"] < m["methods"]["gps_vo_imu_naive"]["fault_windows"]["max_m"]
+    rows = (out / "trajectories" / "gps_vo_imu_twin.decisions.csv").read_text().splitlines()
+    alarms = [r.split(",") for r in rows[1:] if ",drift_alarm," in r]
+    assert alarms and all(r[9] for r in alarms)
+    assert "Fault lifecycle: gps_vo_imu_twin" in (out / "report.md").read_text()
