@@ -1,0 +1,134 @@
+"""Benchmark: `skytwin fuse --mode gps_imu` against GTSAM's own KITTI GPS/IMU example, on the same fixes.
+
+Run:  .venv/bin/python benchmarks/kitti_gps_imu.py [--gps-every 10] [--work DIR] [--skip-reference]
+
+The development log is the real KITTI IMU (100 Hz) and GPS shipped in the gtsam wheel
+(`gtsam/Data/KittiEquivBiasedImu.txt`, `KittiGps_converted.txt`).
+
+- Reference: `gtsam/examples/IMUKittiExampleGPS.py`, imported from the installed wheel and run through
+  its own `loadKittiData` and `optimize`, with every `gps_every`-th fix given (its `gps_skip`). The one
+  change: a rotation precision of 1e-2 (instead of 0) on its initial-pose and GPS priors. As shipped
+  (precision 0), gtsam 4.3.0 stops with an indeterminate system. Nothing else is changed, and its
+  code is not copied here. Its estimate is the final ISAM2 state at every fix (smoothed).
+- skytwin: `tools/kitti_to_euroc.py` writes the given fixes (i % gps_every == 0) and the whole IMU
+  as EuRoC, and `skytwin fuse --mode gps_imu --out causal --smoothed-out smoothed` runs on it.
+- Score: 3-D position RMSE and max [m] at the fixes the estimators did not get (i % gps_every ≠ 0,
+  i ≥ 1, the reference's first pose). Trajectories are linearly interpolated to those times (both
+  skytwin outputs are ≥ 10 Hz).
+
+Prints a table and writes `kitti_gps_imu.json` in the work folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tools.kitti_to_euroc import convert  # noqa: E402
+
+#: the reference's one change: rotation precision on its priors (as shipped 0 = indeterminate)
+REFERENCE_ROTATION_PRECISION = 1e-2
+
+
+def run_reference(gps_every: int) -> tuple[np.ndarray, np.ndarray]:
+    """(t, xyz) of the reference's final estimate at fixes first_gps_pose.. (see the module docstring)."""
+    from gtsam import noiseModel
+    from gtsam.examples import IMUKittiExampleGPS as ex
+    from gtsam.symbol_shorthand import X
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        calibration, imu, gps = ex.loadKittiData()
+        first_gps_pose = 1
+        rot = [REFERENCE_ROTATION_PRECISION] * 3
+        noise_model_gps = noiseModel.Diagonal.Precisions(np.asarray(rot + [1.0 / 0.07] * 3))
+        sigma_init_x = noiseModel.Diagonal.Precisions(np.asarray(rot + [1, 1, 1]))
+        sigma_init_v = noiseModel.Diagonal.Sigmas(np.ones(3) * 1000.0)
+        sigma_init_b = noiseModel.Diagonal.Sigmas(np.asarray([0.1] * 3 + [5.00e-05] * 3))
+        isam = ex.optimize(gps, imu, sigma_init_x, sigma_init_v, sigma_init_b, noise_model_gps, calibration,
+                           first_gps_pose, gps_every)
+        est = isam.calculateEstimate()
+    idx = range(first_gps_pose, len(gps))
+    t = np.array([gps[i].time for i in idx])
+    xyz = np.array([est.atPose3(X(i)).translation() for i in idx])
+    return t, xyz
+
+
+def read_tum(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    data = np.loadtxt(path, comments="#", ndmin=2)
+    return data[:, 0], data[:, 1:4]
+
+
+def score(t_est: np.ndarray, xyz_est: np.ndarray, t_ref: np.ndarray, xyz_ref: np.ndarray) -> dict:
+    """RMSE / max / n of ‖est(t) − ref(t)‖ at the reference times inside the estimate's span."""
+    inside = (t_ref >= t_est[0]) & (t_ref <= t_est[-1])
+    interp = np.column_stack([np.interp(t_ref[inside], t_est, xyz_est[:, k]) for k in range(3)])
+    err = np.linalg.norm(interp - xyz_ref[inside], axis=1)
+    return {"rmse_m": float(np.sqrt(np.mean(err ** 2))), "max_m": float(err.max()), "n": int(inside.sum()),
+            "n_outside": int((~inside).sum()), "first20s_rmse_m": float(np.sqrt(np.mean(
+                err[t_ref[inside] < t_ref[0] + 20.0] ** 2)))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--gps-every", type=int, default=10)
+    parser.add_argument("--work", type=Path, help="work folder (default: a temporary one)")
+    parser.add_argument("--skip-reference", action="store_true")
+    parser.add_argument("--skytwin", default=str(Path(sys.executable).with_name("skytwin")))
+    args = parser.parse_args(argv)
+    work = args.work or Path(tempfile.mkdtemp(prefix="kitti_gps_imu_"))
+    work.mkdir(parents=True, exist_ok=True)
+    dataset = work / "kitti"
+    convert(dataset, args.gps_every, 0)
+    held = np.loadtxt(dataset / "heldout_gps.csv", delimiter=",", comments="#", ndmin=2)
+    t_held, xyz_held = held[:, 0], held[:, 1:4]
+    # the reference starts at fix 1: score both at the same held-out fixes
+    from tools.kitti_to_euroc import gtsam_data_dir
+
+    all_t = np.loadtxt(gtsam_data_dir() / "KittiGps_converted.txt", skiprows=1, delimiter=",")[:, 0]
+    keep = t_held >= all_t[1] - 1e-6
+    t_held, xyz_held = t_held[keep], xyz_held[keep]
+    results: dict = {"gps_every": args.gps_every, "heldout_fixes": len(t_held)}
+    if not args.skip_reference:
+        start = time.perf_counter()
+        t_ref, xyz_ref = run_reference(args.gps_every)
+        results["reference"] = {**score(t_ref, xyz_ref, t_held, xyz_held), "wall_s": time.perf_counter() - start}
+    causal, smoothed = work / "causal.txt", work / "smoothed.txt"
+    start = time.perf_counter()
+    proc = subprocess.run([args.skytwin, "fuse", str(dataset), "--mode", "gps_imu", "--out", str(causal),
+                           "--smoothed-out", str(smoothed)], capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        print(proc.stderr, file=sys.stderr)
+        return 1
+    results["skytwin_wall_s"] = wall
+    for name, path in (("smoothed", smoothed), ("causal", causal)):
+        results[name] = score(*read_tum(path), t_held, xyz_held)
+    ref = results.get("reference", {}).get("rmse_m")
+    print(f"KITTI GPS/IMU, every {args.gps_every}th fix given, scored at {len(t_held)} held-out fixes")
+    print(f"{'estimate':<22}{'RMSE [m]':>10}{'max [m]':>10}{'first 20 s':>12}{'× ref':>8}")
+    for name in ("reference", "smoothed", "causal"):
+        if name in results:
+            r = results[name]
+            ratio = f"{r['rmse_m'] / ref:.2f}" if ref else "-"
+            label = "gtsam example" if name == "reference" else f"skytwin {name}"
+            print(f"{label:<22}{r['rmse_m']:>10.3f}{r['max_m']:>10.2f}{r['first20s_rmse_m']:>12.2f}{ratio:>8}")
+    if "smoothed" in results:
+        print(f"causal / smoothed = {results['causal']['rmse_m'] / results['smoothed']['rmse_m']:.2f}")
+    (work / "kitti_gps_imu.json").write_text(json.dumps(results, indent=2))
+    print(f"→ {work / 'kitti_gps_imu.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
