@@ -1,23 +1,33 @@
 """`gps_imu`: IMU preintegration + GPS factors in ISAM2, no camera; causal output at ≥ 10 Hz.
 
-Runs on any log with `mav0/imu0/` and `mav0/gps0/`. World ENU, body FLU.
+Runs on any log with `mav0/imu0/` and `mav0/gps0/` (car or drone, GPS 0.1–10 Hz, IMU 100–400 Hz).
+World ENU, body FLU. One call fuses one contiguous IMU segment (`fusion.imu.split_at_gaps` cuts a log at
+its IMU gaps; `fusion.run` joins the segments).
 
-- Keyframes sit at the fixes' times of validity (and every `keyframe_max_gap_s` + 0.5 s without one,
-  each with a weak zero-velocity prior of `coast_velocity_sigma_m_s` so a long outage stays conditioned);
-  a fix is used only once it has *arrived* (t + latency_s), so the output at time τ knows only what a
-  live system knew at τ.
-- Consecutive keyframes are joined by a CombinedImuFactor (bias random walk inside); each fix is a
-  GPS factor with covariance diag(eph², eph², epv²). With `gps_bias_model` (default) that error is split,
-  as in the pose graph, into a Gauss–Markov bias state G_j per fix (`gps_bias_fraction` of the variance,
-  correlation time `gps_bias_tau_s`) and a white part, so the covariance does not shrink as if 1-Hz fixes
-  were independent.
-- Heading is unknown at start. Roll and pitch come from the accelerometer at rest; until the GPS has
-  moved `heading_min_baseline_m` horizontally, the output is the last fix with that tilt, zero yaw and
-  a yaw variance of π²/3. Then a batch LM over the keyframes so far is solved from
-  `heading_candidates` initial yaws, the lowest-cost solution seeds ISAM2, and everything after is
-  incremental.
+- Keyframes sit at the fixes' times of validity, and every `keyframe_max_gap_s` without one. A fix is
+  used only once it has *arrived* (t + latency_s), so the output at time τ knows only what a live
+  system knew at τ.
+- Consecutive keyframes are joined by a CombinedImuFactor (bias random walk inside), and by nothing
+  else: between fixes the state is the IMU's dead reckoning, and no prior fights it. Each fix is a GPS
+  factor with covariance diag(eph², eph², epv²) · `gps_sigma_scale`². With `gps_bias_model` that error
+  is split into a Gauss–Markov bias state G_j per fix (`gps_bias_fraction` of the variance,
+  correlation time `gps_bias_tau_s`) and a white part, so the covariance does not shrink as if the
+  fixes were independent.
+- The only priors sit on the first keyframe, where the graph needs them to be determinate: tilt from
+  the accelerometer (`tilt_prior_rad`, widened ×`moving_tilt_scale` when the IMU says the vehicle was
+  not at rest), a *weak* yaw prior of `yaw_prior_sigma_rad`, the first velocity (0 ±
+  `velocity_prior_m_s` at rest, ± `moving_velocity_prior_m_s` otherwise) and the biases.
+- Heading without waiting: `heading_candidates` ISAM2 smoothers start at once from yaws 360°/n apart,
+  each with that weak prior, and are fed the same factors. The output is the lowest-cost one; once the
+  GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes), the others are dropped.
 - Output between keyframes: the last keyframe's state predicted through the IMU received since
-  (covariance: the keyframe marginal plus the preintegration covariance).
+  (covariance: the keyframe marginal plus the preintegration covariance). While several hypotheses
+  run, the position is the GPS's constant-velocity extrapolation instead (status "initialising"):
+  dead reckoning along an unresolved heading can run off by the whole distance travelled.
+- Smoothed output: one Levenberg–Marquardt pass over the whole graph (every keyframe, the early
+  stretch included), started from the ISAM2 estimate, written at the causal grid's times by
+  predicting each keyframe's smoothed state through the IMU and spreading the mismatch at the next
+  keyframe linearly over the interval.
 """
 
 from __future__ import annotations
@@ -31,9 +41,9 @@ from gtsam.symbol_shorthand import B, G, V, X
 
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import PoseEstimate
-from skytwin.fusion.covariance import position_only, tangent_to_world
+from skytwin.fusion.covariance import tangent_to_world
 from skytwin.fusion.gps import GpsTrack
-from skytwin.fusion.imu import ImuArrays, ImuNoise, integrate, preintegration_params, tilt_from_accel
+from skytwin.fusion.imu import ImuArrays, ImuNoise, integrate, is_at_rest, preintegration_params, tilt_from_accel
 from skytwin.fusion.options import GpsImuOptions
 
 log = logging.getLogger(__name__)
@@ -83,192 +93,188 @@ def _gauss_markov(phi: float):
     return error
 
 
+class _Hypothesis:
+    """One ISAM2 smoother started from one initial yaw."""
+
+    def __init__(self, yaw: float):
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(0.01)
+        params.relinearizeSkip = 1  # gtsam's default (10) would leave a sparse fix linearised at a stale state
+        params.setFactorization("QR")  # Cholesky squares the condition number: a long outage then fails
+        self.isam = gtsam.ISAM2(params)
+        self.yaw0 = yaw
+        self.nav: gtsam.NavState | None = None  # last keyframe's state
+        self.bias = gtsam.imuBias.ConstantBias()
+        self.gps_bias = np.zeros(3)  # last fix's G
+        self.cov: np.ndarray | None = None  # last keyframe's world 6×6
+
+    def cost(self) -> float:
+        return float(self.isam.getFactorsUnsafe().error(self.isam.calculateEstimate()))
+
+    def refresh(self, k: int, with_gps_bias: bool, need_cov: bool) -> None:
+        pose = self.isam.calculateEstimatePose3(X(k))
+        self.nav = gtsam.NavState(pose, self.isam.calculateEstimateVector(V(k)))
+        self.bias = self.isam.calculateEstimateConstantBias(B(k))
+        if with_gps_bias:
+            self.gps_bias = self.isam.calculateEstimateVector(G(k))
+        if need_cov:
+            self.cov = tangent_to_world(self.isam.marginalCovariance(X(k)), pose.rotation().matrix())
+
+
 class GpsImuFuser:
-    """Offline driver of the online GPS/IMU smoother over recorded arrays (see the module docstring)."""
+    """Offline driver of the online GPS/IMU smoother over one IMU segment (see the module docstring)."""
 
     def __init__(self, imu: ImuArrays, gps: GpsTrack, noise: ImuNoise, options: GpsImuOptions | None = None):
         self.imu, self.gps, self.o = imu, gps, options or GpsImuOptions()
         self.params = preintegration_params(noise, self.o.imu_noise_scale, self.o.imu_bias_walk_scale)
         self.keyframes: list[_Keyframe] = []
-        self.isam: gtsam.ISAM2 | None = None
-        self.bias = gtsam.imuBias.ConstantBias()
-        self.stats = {"fixes_used": 0, "fixes_dropped_late": 0, "keyframes_without_fix": 0, "heading_init_t": None}
-        rest = imu.t <= imu.t[0] + 0.5
-        self.R0 = tilt_from_accel(imu.accel[rest].mean(axis=0))
-        self._last_state: tuple[gtsam.NavState, np.ndarray] | None = None  # keyframe nav + world 6×6 cov
+        self.hyps: list[_Hypothesis] = []
+        self.best: _Hypothesis | None = None
+        self.stats = {"fixes_used": 0, "fixes_dropped_late": 0, "keyframes_without_fix": 0,
+                      "heading_resolved_t": None}
+        self._last_fix_kf: _Keyframe | None = None
 
     # -- helpers ----------------------------------------------------------------------------------------
     def _pim(self, t_a: float, t_b: float, bias=None) -> gtsam.PreintegratedCombinedMeasurements:
-        pim = gtsam.PreintegratedCombinedMeasurements(self.params, bias or self.bias)
+        pim = gtsam.PreintegratedCombinedMeasurements(self.params, bias or gtsam.imuBias.ConstantBias())
         integrate(pim, self.imu, t_a, t_b)
         return pim
 
-    def _gps_factors(self, key_index: int, fix: int, previous_fix_kf: _Keyframe | None, values: gtsam.Values,
-                     estimate: gtsam.Values | None) -> list:
-        """The fix's factor(s) on keyframe `key_index`; with the bias model also its bias state G(key_index)
-        (inserted into `values`) chained to the previous fix's."""
+    def _gps_factors(self, k: int, fix: int) -> list:
+        """The fix's factor(s) on keyframe k; with the bias model also the Gauss–Markov link of G(k) to the
+        previous fix's bias (or its prior at the first fix)."""
         o = self.o
         sigma = self.gps.sigma[fix] * o.gps_sigma_scale
         if not o.gps_bias_model:
-            return [gtsam.GPSFactor(X(key_index), self.gps.enu[fix], gtsam.noiseModel.Diagonal.Sigmas(sigma))]
+            return [gtsam.GPSFactor(X(k), self.gps.enu[fix], gtsam.noiseModel.Diagonal.Sigmas(sigma))]
         white = gtsam.noiseModel.Diagonal.Sigmas(sigma * np.sqrt(1.0 - o.gps_bias_fraction))
-        factors = [gtsam.CustomFactor(white, [X(key_index), G(key_index)], _biased_gps_error(self.gps.enu[fix]))]
+        factors = [gtsam.CustomFactor(white, [X(k), G(k)], _biased_gps_error(self.gps.enu[fix]))]
         var = o.gps_bias_fraction * sigma ** 2
-        if previous_fix_kf is None:
-            factors.append(gtsam.PriorFactorVector(G(key_index), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
-                np.sqrt(var))))
-            values.insert(G(key_index), np.zeros(3))
+        prev = self._last_fix_kf
+        if prev is None:
+            factors.append(gtsam.PriorFactorVector(G(k), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(np.sqrt(var))))
         else:
-            phi = float(np.exp(-(self.gps.t[fix] - previous_fix_kf.t) / o.gps_bias_tau_s))
+            phi = float(np.exp(-(self.gps.t[fix] - prev.t) / o.gps_bias_tau_s))
             noise = gtsam.noiseModel.Diagonal.Sigmas(np.sqrt(var * (1.0 - phi ** 2)))
-            factors.append(gtsam.CustomFactor(noise, [G(previous_fix_kf.index), G(key_index)], _gauss_markov(phi)))
-            b0 = estimate.atVector(G(previous_fix_kf.index)) if estimate is not None else np.zeros(3)
-            values.insert(G(key_index), phi * b0)
+            factors.append(gtsam.CustomFactor(noise, [G(prev.index), G(k)], _gauss_markov(phi)))
         return factors
 
-    def _last_fix_keyframe(self, before: int) -> _Keyframe | None:
-        for kf in reversed(self.keyframes[:before]):
-            if kf.fix is not None:
-                return kf
-        return None
+    def _phi(self, fix: int) -> float:
+        prev = self._last_fix_kf
+        return 0.0 if prev is None else float(np.exp(-(self.gps.t[fix] - prev.t) / self.o.gps_bias_tau_s))
 
-    def _gyro_rotation(self, t_a: float, t_b: float) -> gtsam.Rot3:
-        return self._pim(t_a, t_b, gtsam.imuBias.ConstantBias()).deltaRij()
+    # -- start ------------------------------------------------------------------------------------------
+    def _start(self, t: float, fix: int) -> None:
+        """First keyframe: its priors and the yaw hypotheses (see the module docstring)."""
+        o = self.o
+        window = (self.imu.t >= t - o.rest_window_s) & (self.imu.t <= t + o.rest_window_s)
+        if window.sum() < 2:  # too few samples around the first fix: the nearest ones
+            window = np.zeros(len(self.imu.t), bool)
+            window[:min(len(self.imu.t), 10)] = True
+        at_rest = is_at_rest(self.imu.gyro[window], self.imu.accel[window])
+        self.stats["at_rest_at_start"] = bool(at_rest)
+        R0 = tilt_from_accel(self.imu.accel[window].mean(axis=0))
+        tilt = o.tilt_prior_rad * (1.0 if at_rest else o.moving_tilt_scale)
+        v_sigma = o.velocity_prior_m_s if at_rest else o.moving_velocity_prior_m_s
+        kf = _Keyframe(t, 0, fix)
+        self.keyframes.append(kf)
+        bias_prior = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[o.accel_bias_prior_m_s2] * 3,
+                                                            [o.gyro_bias_prior_rad_s] * 3])
+        n = o.heading_candidates
+        for j in range(n):
+            yaw = 2 * np.pi * j / n
+            hyp = _Hypothesis(yaw)
+            graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+            pose = gtsam.Pose3(gtsam.Rot3.Yaw(yaw).compose(R0), self.gps.enu[fix])
+            graph.add(gtsam.PriorFactorPose3(X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(
+                [tilt, tilt, o.yaw_prior_sigma_rad, 100.0, 100.0, 100.0])))
+            graph.add(gtsam.PriorFactorVector(V(0), np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(3, v_sigma)))
+            graph.add(gtsam.PriorFactorConstantBias(B(0), gtsam.imuBias.ConstantBias(), bias_prior))
+            for factor in self._gps_factors(0, fix):
+                graph.add(factor)
+            values.insert(X(0), pose)
+            values.insert(V(0), np.zeros(3))
+            values.insert(B(0), gtsam.imuBias.ConstantBias())
+            if o.gps_bias_model:
+                values.insert(G(0), np.zeros(3))
+            hyp.isam.update(graph, values)
+            hyp.refresh(0, o.gps_bias_model, need_cov=False)
+            self.hyps.append(hyp)
+        self._last_fix_kf = kf
+        self._choose(force_cov=True)
 
-    # -- heading search and initialisation ---------------------------------------------------------------
-    def _batch(self, yaw: float) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
-        o, kfs = self.o, self.keyframes
-        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        R_start = gtsam.Rot3.Yaw(yaw).compose(self.R0)
-        rot = R_start
-        for k, kf in enumerate(kfs):
-            if k > 0:
-                rot = rot.compose(self._gyro_rotation(kfs[k - 1].t, kf.t))
-            p = self.gps.enu[kf.fix] if kf.fix is not None else self.gps.enu[kfs[k - 1].fix]
-            k_prev, k_next = max(k - 1, 0), min(k + 1, len(kfs) - 1)
-            dt = kfs[k_next].t - kfs[k_prev].t
-            v = (self.gps.enu[kfs[k_next].fix] - self.gps.enu[kfs[k_prev].fix]) / dt if dt > 0 else np.zeros(3)
-            values.insert(X(k), gtsam.Pose3(rot, p))
-            values.insert(V(k), v)
-            values.insert(B(k), gtsam.imuBias.ConstantBias())
-            if kf.fix is not None:
-                for factor in self._gps_factors(k, kf.fix, self._last_fix_keyframe(k), values, None):
-                    graph.add(factor)
-            if k > 0:
-                pim = self._pim(kfs[k - 1].t, kf.t, gtsam.imuBias.ConstantBias())
-                graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
-        tilt = o.tilt_prior_rad
-        graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(R_start, self.gps.enu[kfs[0].fix]),
-                                         gtsam.noiseModel.Diagonal.Sigmas([tilt, tilt, 10.0, 100.0, 100.0, 100.0])))
-        graph.add(gtsam.PriorFactorVector(V(0), values.atVector(V(0)),
-                                          gtsam.noiseModel.Isotropic.Sigma(3, o.velocity_prior_m_s)))
-        graph.add(gtsam.PriorFactorConstantBias(B(0), gtsam.imuBias.ConstantBias(), gtsam.noiseModel.Diagonal.Sigmas(
-            np.r_[[o.accel_bias_prior_m_s2] * 3, [o.gyro_bias_prior_rad_s] * 3])))
-        return graph, values
-
-    def _initialise(self) -> None:
-        best = None
-        for j in range(self.o.heading_candidates):
-            yaw = 2 * np.pi * j / self.o.heading_candidates
-            graph, values = self._batch(yaw)
-            try:
-                result = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
-            except RuntimeError:
-                continue
-            cost = graph.error(result)
-            if best is None or cost < best[0]:
-                best = (cost, graph, result, yaw)
-        if best is None:
-            raise FusionError("gps_imu: heading search failed for every candidate yaw")
-        _cost, graph, result, yaw = best
-        params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(0.01)
-        params.setFactorization("QR")  # Cholesky squares the condition number: a long outage then fails
-        self.isam = gtsam.ISAM2(params)
-        self.isam.update(graph, result)
-        self.stats["heading_init_t"] = self.keyframes[-1].t
-        log.info("gps_imu: heading from motion at t=%.1f s (candidate %.0f°, cost %.1f)",
-                 self.keyframes[-1].t, np.degrees(yaw), _cost)
-        self._refresh()
-
-    def _refresh(self) -> None:
-        k = len(self.keyframes) - 1
-        est = self.isam.calculateEstimate()
-        pose, vel = est.atPose3(X(k)), est.atVector(V(k))
-        self.bias = est.atConstantBias(B(k))
-        cov = tangent_to_world(self.isam.marginalCovariance(X(k)), pose.rotation().matrix())
-        self._last_state = (gtsam.NavState(pose, vel), cov)
+    def _choose(self, force_cov: bool = False) -> None:
+        """Pick the lowest-cost hypothesis; drop the others once the heading is observable."""
+        k = self.keyframes[-1].index
+        if len(self.hyps) > 1:
+            costs = [h.cost() for h in self.hyps]
+            self.best = self.hyps[int(np.argmin(costs))]
+            fixes = [kf.fix for kf in self.keyframes if kf.fix is not None]
+            span = self.gps.enu[fixes][:, :2]
+            baseline = float(np.linalg.norm(span - span[0], axis=1).max())
+            if len(fixes) >= 3 and baseline >= self.o.heading_min_baseline_m:
+                self.hyps = [self.best]
+                self.stats["heading_resolved_t"] = self.keyframes[-1].t
+                yaw = self.best.nav.pose().rotation().ypr()[0]
+                log.info("gps_imu: heading resolved at t=%.1f s: %.0f° (from the %.0f° hypothesis; costs %s)",
+                         self.keyframes[-1].t, np.degrees(yaw), np.degrees(self.best.yaw0),
+                         ", ".join(f"{c:.1f}" for c in costs))
+        else:
+            self.best = self.hyps[0]
+        self.best.refresh(k, self.o.gps_bias_model and self.keyframes[-1].fix is not None, need_cov=True)
 
     # -- online steps -----------------------------------------------------------------------------------
     def _add_keyframe(self, t: float, fix: int | None) -> None:
-        kf = _Keyframe(t, len(self.keyframes), fix)
-        if self.isam is None:
-            self.keyframes.append(kf)
-            start = self.gps.enu[self.keyframes[0].fix]
-            if fix is not None and np.linalg.norm((self.gps.enu[fix] - start)[:2]) >= self.o.heading_min_baseline_m \
-                    and len(self.keyframes) >= 3:
-                self._initialise()
+        if not self.keyframes:
+            self._start(t, fix)
             return
         prev = self.keyframes[-1]
+        kf = _Keyframe(t, prev.index + 1, fix)
         self.keyframes.append(kf)
-        pim = self._pim(prev.t, t)
-        nav, _ = self._last_state
-        predicted = pim.predict(nav, self.bias)
-        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-        k = kf.index
+        k, o = kf.index, self.o
+        pim = self._pim(prev.t, t, self.best.bias)
+        graph = gtsam.NonlinearFactorGraph()
         graph.add(gtsam.CombinedImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), B(k), pim))
         if fix is not None:
-            for factor in self._gps_factors(k, fix, self._last_fix_keyframe(k), values,
-                                            self.isam.calculateEstimate()):
+            for factor in self._gps_factors(k, fix):
                 graph.add(factor)
-        else:  # coasting on the IMU alone: a weak speed bound keeps a long outage well conditioned
+        else:
             self.stats["keyframes_without_fix"] += 1
-            graph.add(gtsam.PriorFactorVector(V(k), np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(
-                3, self.o.coast_velocity_sigma_m_s)))
-        values.insert(X(k), predicted.pose())
-        values.insert(V(k), predicted.velocity())
-        values.insert(B(k), self.bias)
-        try:
-            self.isam.update(graph, values)
-        except RuntimeError as error:
-            raise FusionError(f"gps_imu: ISAM2 update failed at t={t:.2f} s ({str(error).strip().splitlines()[0]})"
-                              ) from None
-        self._refresh()
-
-    def _output(self, t: float, last_fix: int) -> PoseEstimate:
-        if self.isam is None:
-            rot = self.R0.compose(self._gyro_rotation(self.imu.t[0], t))
-            cov = position_only(self.gps.covariance(last_fix), self.o.tilt_prior_rad ** 2)
-            cov[5, 5] = np.pi ** 2 / 3
-            return PoseEstimate(t, self.gps.enu[last_fix], _quat_wxyz(rot), cov, status="initialising")
-        nav, cov = self._last_state
-        kf = self.keyframes[-1]
-        if t > kf.t:
-            pim = self._pim(kf.t, t)
-            nav = pim.predict(nav, self.bias)
-            R = self._last_state[0].pose().rotation().matrix()
-            extra = pim.preintMeasCov()
-            cov = cov.copy()
-            cov[0:3, 0:3] += R @ extra[3:6, 3:6] @ R.T
-            cov[3:6, 3:6] += R @ extra[0:3, 0:3] @ R.T
-        pose = nav.pose()
-        return PoseEstimate(t, pose.translation(), _quat_wxyz(pose.rotation()), cov, nav.velocity())
+        for hyp in self.hyps:
+            predicted = pim.predict(hyp.nav, hyp.bias)
+            values = gtsam.Values()
+            values.insert(X(k), predicted.pose())
+            values.insert(V(k), predicted.velocity())
+            values.insert(B(k), hyp.bias)
+            if fix is not None and o.gps_bias_model:
+                values.insert(G(k), self._phi(fix) * hyp.gps_bias)
+            try:
+                hyp.isam.update(graph, values)
+            except RuntimeError as error:
+                raise FusionError(f"gps_imu: ISAM2 update failed at t={t:.2f} s "
+                                  f"({str(error).strip().splitlines()[0]})") from None
+            if fix is not None:  # a fix after a long dead-reckoned stretch: iterate, judge hypotheses converged
+                for _ in range(o.heading_iterations if len(self.hyps) > 1 else o.fix_iterations):
+                    hyp.isam.update()
+            hyp.refresh(k, o.gps_bias_model and fix is not None, need_cov=False)
+        if fix is not None:
+            self._last_fix_kf = kf
+        self._choose()
 
     def run(self) -> GpsImuResult:
-        """Process the whole log in arrival order; return causal (≥ 10 Hz) and smoothed estimates."""
+        """Process the segment in arrival order; return causal (≥ 10 Hz) and smoothed estimates."""
         gps, imu, o = self.gps, self.imu, self.o
         inside = (gps.t >= imu.t[0]) & (gps.t <= imu.t[-1])
         fixes = np.flatnonzero(inside)
         if len(fixes) == 0:
             raise FusionError(f"gps_imu: no GPS fix inside the IMU's time span [{imu.t[0]:.3f}, {imu.t[-1]:.3f}] s")
         arrivals = gps.t[fixes] + gps.latency_s
-        period = 1.0 / o.output_rate_hz
-        first_tick = int(np.ceil(arrivals[0] / period - 1e-9))
-        last_tick = int(np.floor(imu.t[-1] / period + 1e-9))
-        ticks = np.round(np.arange(first_tick, last_tick + 1) * period, 9)
+        ticks = self._grid(arrivals[0], imu.t[-1])
         causal: list[PoseEstimate] = []
-        next_fix, last_fix = 0, int(fixes[0])
+        next_fix = 0
+        predictor: _Predictor | None = None
         for tick in ticks:
+            changed = False
             while next_fix < len(fixes) and arrivals[next_fix] <= tick + 1e-9:
                 i = int(fixes[next_fix])
                 t_fix = float(gps.t[i])
@@ -277,22 +283,109 @@ class GpsImuFuser:
                 else:
                     self._add_keyframe(t_fix, i)
                     self.stats["fixes_used"] += 1
-                last_fix = i
+                    changed = True
                 next_fix += 1
-            if self.isam is not None and tick - self.keyframes[-1].t > o.keyframe_max_gap_s + 0.5:
+            if tick - self.keyframes[-1].t > o.keyframe_max_gap_s + 1e-9:
                 self._add_keyframe(float(tick), None)
-            causal.append(self._output(float(tick), last_fix))
-        if self.isam is None:
-            raise FusionError(f"gps_imu: the GPS never moved {o.heading_min_baseline_m} m horizontally, so the "
-                              "heading could not be found from motion")
-        return GpsImuResult(causal, self._smoothed(), dict(self.stats))
+                changed = True
+            if changed or predictor is None:
+                h = self.best
+                predictor = _Predictor(self.params, self.imu, self.keyframes[-1].t, h.nav, h.bias, h.cov)
+            estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
+            if len(self.hyps) > 1:
+                estimate = self._extrapolated(estimate)
+            causal.append(estimate)
+        if len(self.hyps) > 1:
+            log.warning("gps_imu: the GPS never moved %.1f m horizontally; the heading stays the best of %d "
+                        "hypotheses, with its weak prior's variance", o.heading_min_baseline_m, len(self.hyps))
+        return GpsImuResult(causal, self._smoothed(ticks), dict(self.stats))
 
-    def _smoothed(self) -> list[PoseEstimate]:
-        est = self.isam.calculateEstimate()
-        out = []
-        for kf in self.keyframes:
+    def _extrapolated(self, estimate: PoseEstimate) -> PoseEstimate:
+        """While the heading is unresolved, the IMU's dead reckoning may run off in any of the hypotheses'
+        directions: the position is the GPS's own constant-velocity extrapolation from its last two
+        fixes instead (the last fix alone at first), with the fixes' covariance plus the distance
+        extrapolated, squared, in every direction. Rotation is the best hypothesis's."""
+        fixes = [kf for kf in self.keyframes if kf.fix is not None]
+        last = fixes[-1]
+        p, v = self.gps.enu[last.fix], np.zeros(3)
+        if len(fixes) >= 2:
+            v = (p - self.gps.enu[fixes[-2].fix]) / (last.t - fixes[-2].t)
+        dt = estimate.t - last.t
+        cov = np.array(estimate.covariance)
+        cov[:3, :3] = self.gps.covariance(last.fix) + np.eye(3) * (np.linalg.norm(v) * dt + 1.0) ** 2
+        cov[:3, 3:] = cov[3:, :3] = 0.0
+        return PoseEstimate(estimate.t, p + v * dt, estimate.quat_wxyz, cov, v, status="initialising")
+
+    def _grid(self, t_first: float, t_last: float) -> np.ndarray:
+        period = 1.0 / self.o.output_rate_hz
+        first_tick = int(np.ceil(t_first / period - 1e-9))
+        last_tick = int(np.floor(t_last / period + 1e-9))
+        return np.round(np.arange(first_tick, last_tick + 1) * period, 9)
+
+    def _smoothed(self, ticks: np.ndarray) -> list[PoseEstimate]:
+        """The whole graph re-solved in batch, written at `ticks` (and every keyframe before the first)."""
+        isam = self.best.isam
+        graph, initial = isam.getFactorsUnsafe(), isam.calculateEstimate()
+        try:
+            params = gtsam.LevenbergMarquardtParams()
+            params.setMaxIterations(self.o.smoother_max_iterations)
+            est = gtsam.LevenbergMarquardtOptimizer(graph, initial, params).optimize()
+            marginals = gtsam.Marginals(graph, est)
+            marginal = marginals.marginalCovariance
+        except RuntimeError as error:  # the ISAM2 solution is still a smoothed one
+            log.warning("gps_imu: batch smoothing failed (%s); the ISAM2 estimate is written",
+                        str(error).strip().splitlines()[0])
+            est, marginal = initial, isam.marginalCovariance
+        self.stats["smoothed_cost"] = round(float(graph.error(est)), 3)
+        kfs = self.keyframes
+        times = np.concatenate([[kfs[0].t], ticks[ticks > kfs[0].t + 1e-9]])
+        out: list[PoseEstimate] = []
+        j = 0
+        for k, kf in enumerate(kfs):
             pose = est.atPose3(X(kf.index))
-            cov = tangent_to_world(self.isam.marginalCovariance(X(kf.index)), pose.rotation().matrix())
-            out.append(PoseEstimate(kf.t, pose.translation(), _quat_wxyz(pose.rotation()), cov,
-                                    est.atVector(V(kf.index))))
+            nav = gtsam.NavState(pose, est.atVector(V(kf.index)))
+            bias = est.atConstantBias(B(kf.index))
+            cov = tangent_to_world(marginal(X(kf.index)), pose.rotation().matrix())
+            t_end, mismatch = np.inf, None
+            if k + 1 < len(kfs):
+                t_end = kfs[k + 1].t
+                pim = gtsam.PreintegratedCombinedMeasurements(self.params, bias)
+                integrate(pim, self.imu, kf.t, t_end)
+                mismatch = est.atPose3(X(kfs[k + 1].index)).translation() - pim.predict(nav, bias).pose().translation()
+            predictor = _Predictor(self.params, self.imu, kf.t, nav, bias, cov, mismatch, t_end)
+            while j < len(times) and times[j] < t_end - 1e-9:
+                out.append(predictor.at(float(times[j])))
+                j += 1
         return out
+
+
+class _Predictor:
+    """A keyframe's state carried forward through the IMU, sample by sample, for times ≥ its own.
+
+    `mismatch` (3,) [m] at `t_end`, if given, is added in proportion (t − t_k)/(t_end − t_k): the
+    smoothed output then meets the next keyframe."""
+
+    def __init__(self, params, imu: ImuArrays, t_k: float, nav: gtsam.NavState, bias, cov: np.ndarray,
+                 mismatch: np.ndarray | None = None, t_end: float | None = None):
+        self.params, self.imu, self.t_k, self.nav, self.bias, self.cov = params, imu, t_k, nav, bias, cov
+        self.pim = gtsam.PreintegratedCombinedMeasurements(params, bias)
+        self.t = t_k
+        self.mismatch, self.t_end = mismatch, t_end
+
+    def at(self, t: float, status: str = "ok") -> PoseEstimate:
+        if t > self.t:
+            integrate(self.pim, self.imu, self.t, t)
+            self.t = t
+        nav, cov = self.nav, self.cov
+        if t > self.t_k:
+            nav = self.pim.predict(self.nav, self.bias)
+            R = self.nav.pose().rotation().matrix()
+            extra = self.pim.preintMeasCov()
+            cov = cov.copy()
+            cov[0:3, 0:3] += R @ extra[3:6, 3:6] @ R.T
+            cov[3:6, 3:6] += R @ extra[0:3, 0:3] @ R.T
+        pose = nav.pose()
+        p = pose.translation()
+        if self.mismatch is not None and self.t_end > self.t_k:
+            p = p + self.mismatch * min(max((t - self.t_k) / (self.t_end - self.t_k), 0.0), 1.0)
+        return PoseEstimate(t, p, _quat_wxyz(pose.rotation()), cov, nav.velocity(), status=status)

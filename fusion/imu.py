@@ -40,12 +40,17 @@ class ImuArrays:
 
 @dataclass(frozen=True)
 class ImuNoise:
-    """Continuous-time IMU noise (Kalibr names)."""
+    """Continuous-time IMU noise (Kalibr names), from `imu0/sensor.yaml` key by key.
 
-    gyroscope_noise_density: float = 8.73e-5
-    gyroscope_random_walk: float = 2e-6
-    accelerometer_noise_density: float = 2.35e-3
-    accelerometer_random_walk: float = 2e-5
+    A key the file lacks gets a conservative default: the worse end of consumer MEMS IMUs as mounted
+    on a vehicle (vibration included), so a log without calibration is not trusted more than it
+    deserves; a good IMU is then under-used, never over-trusted.
+    """
+
+    gyroscope_noise_density: float = 3e-4  # rad/s/√Hz (≈ 0.017 °/s/√Hz)
+    gyroscope_random_walk: float = 3e-5  # rad/s²/√Hz
+    accelerometer_noise_density: float = 5e-3  # m/s²/√Hz (≈ 500 µg/√Hz)
+    accelerometer_random_walk: float = 3e-4  # m/s³/√Hz
 
     @classmethod
     def from_yaml(cls, data: dict, source: str = "imu0/sensor.yaml") -> ImuNoise:
@@ -99,3 +104,31 @@ def tilt_from_accel(accel_body: np.ndarray) -> gtsam.Rot3:
     roll = np.arctan2(f[1], f[2])
     pitch = np.arctan2(-f[0], np.hypot(f[1], f[2]))
     return gtsam.Rot3.Ypr(0.0, pitch, roll)
+
+
+def is_at_rest(gyro: np.ndarray, accel: np.ndarray) -> bool:
+    """Whether IMU samples (N×3 each, body) look like a vehicle standing still: little rotation, a
+    steady specific force of about g. Fewer than 5 samples cannot tell, and count as moving."""
+    if len(gyro) < 5:
+        return False
+    norm = np.linalg.norm(accel, axis=1)
+    return bool(np.linalg.norm(gyro, axis=1).max() < REST_GYRO_RAD_S and norm.std() < REST_ACCEL_STD_M_S2
+                and abs(norm.mean() - GRAVITY_M_S2) < REST_ACCEL_BIAS_M_S2)
+
+
+#: rest detection thresholds: peak rate [rad/s], spread and offset of ‖f‖ from g [m/s²]
+REST_GYRO_RAD_S = 0.05
+REST_ACCEL_STD_M_S2 = 0.3
+REST_ACCEL_BIAS_M_S2 = 0.5
+
+
+def split_at_gaps(imu: ImuArrays, max_gap_s: float) -> tuple[list[ImuArrays], list[tuple[float, float]]]:
+    """The IMU cut wherever two samples are more than `max_gap_s` apart: the segments with ≥ 2 samples,
+    and every gap as (t_before, t_after) [s]. Integrating across a gap would hold one sample for its
+    whole length, a guess no noise model covers."""
+    cuts = np.flatnonzero(np.diff(imu.t) > max_gap_s) + 1
+    bounds = np.concatenate([[0], cuts, [len(imu.t)]])
+    segments = [ImuArrays(imu.t[a:b], imu.gyro[a:b], imu.accel[a:b])
+                for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b - a >= 2]
+    gaps = [(float(imu.t[c - 1]), float(imu.t[c])) for c in cuts]
+    return segments, gaps

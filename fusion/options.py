@@ -11,23 +11,35 @@ from skytwin.core.config import StrictModel
 
 
 class GpsImuOptions(StrictModel):
-    """`gps_imu`: CombinedImuFactor between keyframes at the GPS fixes, GPSFactor on each, ISAM2."""
+    """`gps_imu`: CombinedImuFactor between keyframes at the GPS fixes, GPS factor on each, ISAM2.
+
+    The GPS σ is the receiver's own eph/epv. Its split into a slow bias and a white part
+    (`gps_bias_fraction`, `gps_bias_tau_s`) is the user's to set for a receiver (`skytwin fuse
+    --gps-bias-share/--gps-bias-tau`); the defaults are generic single-frequency figures (most of the
+    error slow, correlated over minutes), not any simulator's."""
 
     output_rate_hz: float = Field(10.0, ge=10.0, le=400.0)  # causal output grid (contract: ≥ 10 Hz)
     keyframe_max_gap_s: float = Field(1.0, gt=0.0)  # a keyframe at least this often, fix or not
-    heading_min_baseline_m: float = Field(8.0, gt=0.0)  # horizontal GPS travel before the heading search
-    heading_candidates: int = Field(8, ge=1)  # initial yaws tried in the heading search (360°/n apart)
+    heading_min_baseline_m: float = Field(8.0, gt=0.0)  # horizontal GPS travel before one heading is kept
+    heading_candidates: int = Field(8, ge=1)  # yaw hypotheses run side by side until then (360°/n apart)
+    heading_iterations: int = Field(5, ge=0)  # extra ISAM2 steps per fix while several hypotheses run
+    fix_iterations: int = Field(1, ge=0)  # … and once one is left
+    yaw_prior_sigma_rad: float = Field(0.6, gt=0.0)  # weak yaw prior on the first keyframe, per hypothesis
     imu_noise_scale: float = Field(2.0, gt=0.0)  # × the sensor.yaml noise densities (unmodelled errors)
     imu_bias_walk_scale: float = Field(5.0, gt=0.0)  # × the sensor.yaml random walks
+    imu_max_gap_s: float = Field(1.0, gt=0.0)  # an IMU gap longer than this cuts the log into segments [s]
     gyro_bias_prior_rad_s: float = Field(5e-3, gt=0.0)
     accel_bias_prior_m_s2: float = Field(0.1, gt=0.0)
     tilt_prior_rad: float = Field(0.05, gt=0.0)  # initial roll/pitch from the accelerometer at rest
-    velocity_prior_m_s: float = Field(1.0, gt=0.0)
+    moving_tilt_scale: float = Field(4.0, ge=1.0)  # × tilt_prior_rad when the IMU says not at rest
+    velocity_prior_m_s: float = Field(1.0, gt=0.0)  # first velocity 0 ± this, at rest
+    moving_velocity_prior_m_s: float = Field(30.0, gt=0.0)  # … and ± this when moving (a car at speed)
+    rest_window_s: float = Field(0.25, gt=0.0)  # IMU around the first fix looked at for rest and tilt [s]
     gps_sigma_scale: float = Field(1.0, gt=0.0)  # × eph/epv
-    coast_velocity_sigma_m_s: float = Field(5.0, gt=0.0)  # weak zero-velocity prior on keyframes without a fix
     gps_bias_model: bool = True  # GPS error as Gauss–Markov bias + white (as the pose graph's robust mode)
-    gps_bias_fraction: float = Field(0.9, gt=0.0, lt=1.0)
-    gps_bias_tau_s: float = Field(60.0, gt=0.0)
+    gps_bias_fraction: float = Field(0.75, gt=0.0, lt=1.0)  # share of eph²/epv² that is the slow bias
+    gps_bias_tau_s: float = Field(120.0, gt=0.0)  # its correlation time [s]
+    smoother_max_iterations: int = Field(30, ge=1)  # LM iterations of the final whole-log smoothing
 
 
 class PoseGraphOptions(StrictModel):

@@ -21,7 +21,7 @@ from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.gps import GpsReport, GpsTrack, GpsUnreadableError, load_gps
 from skytwin.fusion.gps_imu import GpsImuFuser
-from skytwin.fusion.imu import ImuArrays, ImuNoise
+from skytwin.fusion.imu import ImuArrays, ImuNoise, split_at_gaps
 from skytwin.fusion.options import GpsImuOptions, PoseGraphOptions
 from skytwin.fusion.overlap import require_overlap
 from skytwin.fusion.pose_graph import FixRecord, GpsVioGraph
@@ -52,16 +52,50 @@ def _gps_report_dict(report: GpsReport | None) -> dict:
 
 
 def fuse_gps_imu(dataset: str | Path, options: GpsImuOptions | None = None) -> FusionResult:
-    """`gps_imu` on a dataset with mav0/imu0 and mav0/gps0."""
+    """`gps_imu` on a dataset with mav0/imu0 and mav0/gps0.
+
+    The IMU is cut at gaps longer than `imu_max_gap_s` and each segment fused on its own (a segment
+    without a fix is skipped); the segments' outputs follow each other. Gaps and skips are logged
+    with their count and returned in the report."""
+    o = options or GpsImuOptions()
     reader = EurocReader(dataset)
     if not reader.has("imu0"):
         raise FusionError(f"{reader.root}: gps_imu needs imu0/data.csv")
     gps, report = load_gps(reader)
+    imu_path = reader.root / "imu0" / "data.csv"
     imu = ImuArrays.from_samples(EurocReader(dataset, t0_ns=reader.t0_ns, on_error="skip").imu())
-    require_overlap(imu.t, gps.t, f"{reader.root / 'imu0' / 'data.csv'}", "the GPS fixes")
+    require_overlap(imu.t, gps.t, f"{imu_path}", "the GPS fixes")
     noise = ImuNoise.from_yaml(reader.sensor_yaml("imu0"), str(reader.root / "imu0" / "sensor.yaml"))
-    result = GpsImuFuser(imu, gps, noise, options).run()
-    return FusionResult("gps_imu", result.causal, result.smoothed, [], {**_gps_report_dict(report), **result.stats})
+    segments, gaps = split_at_gaps(imu, o.imu_max_gap_s)
+    if gaps:
+        log.warning("%s: %d gap(s) longer than %.2f s (longest %.1f s at t=%.3f s); fused as separate segments",
+                    imu_path, len(gaps), o.imu_max_gap_s, max(b - a for a, b in gaps),
+                    max(gaps, key=lambda g: g[1] - g[0])[0])
+    causal, smoothed, stats, skipped, span = [], [], {}, 0, []
+    for segment in segments:
+        inside = (gps.t >= segment.t[0]) & (gps.t <= segment.t[-1])
+        if not inside.any():
+            skipped += 1
+            continue
+        span.append((float(gps.t[inside][0] + gps.latency_s), float(segment.t[-1])))
+        result = GpsImuFuser(segment, gps, noise, o).run()
+        causal += [e for e in result.causal if not causal or e.t > causal[-1].t]
+        smoothed += [e for e in result.smoothed if not smoothed or e.t > smoothed[-1].t]
+        for key, value in result.stats.items():
+            if isinstance(value, int | float) and not isinstance(value, bool) and key in stats and key != \
+                    "heading_resolved_t":
+                stats[key] += value
+            else:
+                stats.setdefault(key, value)
+    if not causal:
+        raise FusionError(f"{imu_path}: no IMU segment holds a GPS fix")
+    if skipped:
+        log.warning("%s: %d IMU segment(s) without a GPS fix skipped", imu_path, skipped)
+    # what --out must cover: from the first fix's arrival (nothing is known before it) to the IMU's end
+    stats["covers_s"] = [round(span[0][0], 6), round(span[-1][1], 6)]
+    stats.update({"imu_gaps": len(gaps), "imu_segments_skipped": skipped, "gps_bias_share": o.gps_bias_fraction,
+                  "gps_bias_tau_s": o.gps_bias_tau_s})
+    return FusionResult("gps_imu", causal, smoothed, [], {**_gps_report_dict(report), **stats})
 
 
 def fuse_pose_graph(dataset: str | Path, vio: VioTrack, robust: bool = True,

@@ -20,6 +20,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, metavar="TRAJ", help="causal trajectory to write (TUM)")
     parser.add_argument("--smoothed-out", metavar="FILE", help="also write the final smoothed trajectory")
     parser.add_argument("--vio", metavar="TRAJ", help="a VIO trajectory (TUM + .cov.csv) instead of running it")
+    parser.add_argument("--gps-bias-share", type=float, metavar="F",
+                        help="gps_imu: share of the receiver's eph²/epv² that is a slow bias, in (0, 1) "
+                        "(default: estimated from the log)")
+    parser.add_argument("--gps-bias-tau", type=float, metavar="S",
+                        help="gps_imu: correlation time of that bias [s] (default: estimated from the log)")
     parser.set_defaults(func=run)
     return parser
 
@@ -35,16 +40,32 @@ def _vio_track(args):
     return VioTrack.from_estimates(run.estimates)
 
 
+def _gps_imu_options(args):
+    """GpsImuOptions from the flags; a bad value is a one-line error naming the flag."""
+    from skytwin.core.errors import ConfigError
+    from skytwin.fusion.options import GpsImuOptions
+
+    update = {}
+    for flag, key, ok, expected in (("--gps-bias-share", "gps_bias_fraction", lambda v: 0 < v < 1, "in (0, 1)"),
+                                    ("--gps-bias-tau", "gps_bias_tau_s", lambda v: v > 0, "> 0 s")):
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if value is None:
+            continue
+        if not (value == value and ok(value)):  # NaN fails the first test
+            raise ConfigError(f"{flag} {value!r}: must be {expected}")
+        update[key] = float(value)
+    return GpsImuOptions(**update)
+
+
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from skytwin.core.errors import FusionError
     from skytwin.fusion import run as fusion_run
-    from skytwin.io.euroc import EurocReader
     from skytwin.io.trajectory import write_tum_estimates
 
     if args.mode == "gps_imu":
-        result = fusion_run.fuse_gps_imu(args.dataset)
+        result = fusion_run.fuse_gps_imu(args.dataset, _gps_imu_options(args))
     else:
         vio = _vio_track(args)
         if args.mode != "vo_imu":  # a GPS cut short is named here, not later as "the GPS never moved"
@@ -58,8 +79,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             result = fusion_run.fuse_pose_graph(args.dataset, vio, robust=args.mode == "gps_vo_imu")
     if args.mode == "gps_imu":
-        imu_t = [s.t for s in EurocReader(args.dataset, on_error="skip").imu()]
-        fusion_run.check_coverage(result, imu_t[0], imu_t[-1])
+        fusion_run.check_coverage(result, *result.report["covers_s"])
     else:
         fusion_run.check_coverage(result, float(vio.t[0]), float(vio.t[-1]))
     write_tum_estimates(args.out, result.causal)
