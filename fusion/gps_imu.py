@@ -22,8 +22,9 @@ its IMU gaps; `fusion.run` joins the segments).
   GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes), the others are dropped.
 - Output between keyframes: the last keyframe's state predicted through the IMU received since
   (covariance: the keyframe marginal plus the preintegration covariance). While several hypotheses
-  run, the position is the GPS's constant-velocity extrapolation instead (status "initialising"):
-  dead reckoning along an unresolved heading can run off by the whole distance travelled.
+  run, the status is "initialising", and where their dead-reckoned positions disagree by more than
+  `hypothesis_spread_m` (the heading matters: the vehicle has moved sideways since the last fix), the
+  position is the GPS's constant-velocity extrapolation instead, not one hypothesis's guess.
 - Smoothed output: one Levenberg–Marquardt pass over the whole graph (every keyframe, the early
   stretch included), started from the ISAM2 estimate, written at the causal grid's times by
   predicting each keyframe's smoothed state through the IMU and spreading the mismatch at the next
@@ -273,6 +274,7 @@ class GpsImuFuser:
         causal: list[PoseEstimate] = []
         next_fix = 0
         predictor: _Predictor | None = None
+        others: list[_Predictor] = []
         for tick in ticks:
             changed = False
             while next_fix < len(fixes) and arrivals[next_fix] <= tick + 1e-9:
@@ -289,11 +291,16 @@ class GpsImuFuser:
                 self._add_keyframe(float(tick), None)
                 changed = True
             if changed or predictor is None:
-                h = self.best
-                predictor = _Predictor(self.params, self.imu, self.keyframes[-1].t, h.nav, h.bias, h.cov)
+                t_k = self.keyframes[-1].t
+                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov)
+                others = [_Predictor(self.params, self.imu, t_k, h.nav, h.bias, np.zeros((6, 6)))
+                          for h in self.hyps if h is not self.best]
             estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
-            if len(self.hyps) > 1:
-                estimate = self._extrapolated(estimate)
+            if others:
+                spread = max(np.linalg.norm(p.at(float(tick)).position_world - estimate.position_world)
+                             for p in others)
+                if spread > o.hypothesis_spread_m:
+                    estimate = self._extrapolated(estimate)
             causal.append(estimate)
         if len(self.hyps) > 1:
             log.warning("gps_imu: the GPS never moved %.1f m horizontally; the heading stays the best of %d "
@@ -337,6 +344,8 @@ class GpsImuFuser:
                         str(error).strip().splitlines()[0])
             est, marginal = initial, isam.marginalCovariance
         self.stats["smoothed_cost"] = round(float(graph.error(est)), 3)
+        self.smoothed_fix_residuals = np.array([self.gps.enu[kf.fix] - est.atPose3(X(kf.index)).translation()
+                                                for kf in self.keyframes if kf.fix is not None])
         kfs = self.keyframes
         times = np.concatenate([[kfs[0].t], ticks[ticks > kfs[0].t + 1e-9]])
         out: list[PoseEstimate] = []
@@ -357,6 +366,33 @@ class GpsImuFuser:
                 out.append(predictor.at(float(times[j])))
                 j += 1
         return out
+
+
+def estimate_gps_bias_share(imu: ImuArrays, gps: GpsTrack, noise: ImuNoise, options: GpsImuOptions
+                            ) -> tuple[float | None, dict]:
+    """The share of the receiver's eph²/epv² that is slow, from the log itself; None if it cannot tell.
+
+    The first `gps_model_window_s` of the segment are smoothed with the GPS taken as white at its
+    stated σ. A white error stays in the residuals z − p̂ (the IMU does not follow it); an error slow
+    enough for the IMU trajectory to follow is absorbed. So mean(r²/σ²) over the fixes is the white
+    share as the smoother sees it, and 1 − that is the slow share (clipped to
+    [`gps_bias_share_min`, `gps_bias_share_max`]). It trusts eph/epv as the total; the correlation
+    time is not estimated (`gps_bias_tau_s`, or the user's). Needs `gps_model_min_fixes` fixes."""
+    o = options
+    t_end = min(imu.t[-1], imu.t[0] + o.gps_model_window_s)
+    inside = (gps.t >= imu.t[0]) & (gps.t <= t_end)
+    if inside.sum() < o.gps_model_min_fixes:
+        return None, {"gps_model": f"too few fixes ({int(inside.sum())}) to estimate; defaults used"}
+    keep = imu.t <= t_end
+    window = ImuArrays(imu.t[keep], imu.gyro[keep], imu.accel[keep])
+    white = o.model_copy(update={"gps_bias_model": False})
+    fuser = GpsImuFuser(window, gps, noise, white)
+    fuser.run()
+    sigma = gps.sigma[[kf.fix for kf in fuser.keyframes if kf.fix is not None]] * o.gps_sigma_scale
+    ratio = float(np.mean((fuser.smoothed_fix_residuals / sigma) ** 2))
+    share = float(np.clip(1.0 - ratio, o.gps_bias_share_min, o.gps_bias_share_max))
+    return share, {"gps_model": "estimated", "gps_white_ratio": round(ratio, 4),
+                   "gps_model_fixes": int(inside.sum())}
 
 
 class _Predictor:

@@ -5,6 +5,8 @@ Units are in the names. σ are 1-σ standard deviations.
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from skytwin.core.config import StrictModel
@@ -13,10 +15,12 @@ from skytwin.core.config import StrictModel
 class GpsImuOptions(StrictModel):
     """`gps_imu`: CombinedImuFactor between keyframes at the GPS fixes, GPS factor on each, ISAM2.
 
-    The GPS σ is the receiver's own eph/epv. Its split into a slow bias and a white part
-    (`gps_bias_fraction`, `gps_bias_tau_s`) is the user's to set for a receiver (`skytwin fuse
-    --gps-bias-share/--gps-bias-tau`); the defaults are generic single-frequency figures (most of the
-    error slow, correlated over minutes), not any simulator's."""
+    The GPS σ is the receiver's own eph/epv. Its split into a slow bias and a white part: with
+    `gps_error_model` "estimate" (default) the share is estimated from the log's first minutes
+    (`fusion.gps_imu.estimate_gps_bias_share`); "fixed", or a user's value (`skytwin fuse
+    --gps-bias-share/--gps-bias-tau`), uses `gps_bias_fraction`. The correlation time is
+    `gps_bias_tau_s` either way. The defaults are generic single-frequency figures (most of the error
+    slow, correlated over minutes), not any simulator's."""
 
     output_rate_hz: float = Field(10.0, ge=10.0, le=400.0)  # causal output grid (contract: ≥ 10 Hz)
     keyframe_max_gap_s: float = Field(1.0, gt=0.0)  # a keyframe at least this often, fix or not
@@ -24,6 +28,7 @@ class GpsImuOptions(StrictModel):
     heading_candidates: int = Field(8, ge=1)  # yaw hypotheses run side by side until then (360°/n apart)
     heading_iterations: int = Field(5, ge=0)  # extra ISAM2 steps per fix while several hypotheses run
     fix_iterations: int = Field(1, ge=0)  # … and once one is left
+    hypothesis_spread_m: float = Field(1.0, gt=0.0)  # hypotheses' positions disagree more: GPS extrapolation
     yaw_prior_sigma_rad: float = Field(0.6, gt=0.0)  # weak yaw prior on the first keyframe, per hypothesis
     imu_noise_scale: float = Field(2.0, gt=0.0)  # × the sensor.yaml noise densities (unmodelled errors)
     imu_bias_walk_scale: float = Field(5.0, gt=0.0)  # × the sensor.yaml random walks
@@ -37,6 +42,11 @@ class GpsImuOptions(StrictModel):
     rest_window_s: float = Field(0.25, gt=0.0)  # IMU around the first fix looked at for rest and tilt [s]
     gps_sigma_scale: float = Field(1.0, gt=0.0)  # × eph/epv
     gps_bias_model: bool = True  # GPS error as Gauss–Markov bias + white (as the pose graph's robust mode)
+    gps_error_model: Literal["estimate", "fixed"] = "estimate"  # the bias share from the log, or as given
+    gps_model_window_s: float = Field(180.0, gt=0.0)  # log span the share is estimated over [s]
+    gps_model_min_fixes: int = Field(20, ge=3)  # fewer fixes in it: `gps_bias_fraction` is used
+    gps_bias_share_min: float = Field(0.05, gt=0.0, lt=1.0)  # clip of the estimated share
+    gps_bias_share_max: float = Field(0.95, gt=0.0, lt=1.0)
     gps_bias_fraction: float = Field(0.75, gt=0.0, lt=1.0)  # share of eph²/epv² that is the slow bias
     gps_bias_tau_s: float = Field(120.0, gt=0.0)  # its correlation time [s]
     smoother_max_iterations: int = Field(30, ge=1)  # LM iterations of the final whole-log smoothing

@@ -20,7 +20,7 @@ from skytwin.core.methods import FUSE_MODES
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.gps import GpsReport, GpsTrack, GpsUnreadableError, load_gps
-from skytwin.fusion.gps_imu import GpsImuFuser
+from skytwin.fusion.gps_imu import GpsImuFuser, estimate_gps_bias_share
 from skytwin.fusion.imu import ImuArrays, ImuNoise, split_at_gaps
 from skytwin.fusion.options import GpsImuOptions, PoseGraphOptions
 from skytwin.fusion.overlap import require_overlap
@@ -72,6 +72,14 @@ def fuse_gps_imu(dataset: str | Path, options: GpsImuOptions | None = None) -> F
                     imu_path, len(gaps), o.imu_max_gap_s, max(b - a for a, b in gaps),
                     max(gaps, key=lambda g: g[1] - g[0])[0])
     causal, smoothed, stats, skipped, span = [], [], {}, 0, []
+    fused = [seg for seg in segments if ((gps.t >= seg.t[0]) & (gps.t <= seg.t[-1])).any()]
+    if o.gps_bias_model and o.gps_error_model == "estimate" and fused:
+        share, model = estimate_gps_bias_share(fused[0], gps, noise, o)
+        stats.update(model)
+        if share is not None:
+            o = o.model_copy(update={"gps_bias_fraction": share})
+            log.info("gps_imu: GPS bias share %.2f of eph²/epv² estimated from the first %d fixes (τ %.0f s)",
+                     share, model["gps_model_fixes"], o.gps_bias_tau_s)
     for segment in segments:
         inside = (gps.t >= segment.t[0]) & (gps.t <= segment.t[-1])
         if not inside.any():

@@ -24,7 +24,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="gps_imu: share of the receiver's eph²/epv² that is a slow bias, in (0, 1) "
                         "(default: estimated from the log)")
     parser.add_argument("--gps-bias-tau", type=float, metavar="S",
-                        help="gps_imu: correlation time of that bias [s] (default: estimated from the log)")
+                        help="gps_imu: correlation time of that bias [s] (default 120)")
     parser.set_defaults(func=run)
     return parser
 
@@ -54,6 +54,8 @@ def _gps_imu_options(args):
         if not (value == value and ok(value)):  # NaN fails the first test
             raise ConfigError(f"{flag} {value!r}: must be {expected}")
         update[key] = float(value)
+    if args.gps_bias_share is not None:
+        update["gps_error_model"] = "fixed"
     return GpsImuOptions(**update)
 
 
