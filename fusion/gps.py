@@ -22,6 +22,7 @@ import pymap3d
 from skytwin.core.errors import DatasetError, FusionError
 from skytwin.core.measurements import GpsFix
 from skytwin.io.euroc import EurocReader
+from skytwin.io.rowcheck import DUPLICATE
 
 log = logging.getLogger(__name__)
 
@@ -138,7 +139,7 @@ def load_gps(reader: EurocReader, min_fix_type: int = 2) -> tuple[GpsTrack, GpsR
     gps_file = str(lenient.root / "gps0" / "data.csv")
     for path, number, reason in lenient.report.skipped:
         if path == gps_file:
-            report.dropped.append(("malformed row", f"line {number}: {reason}"))
+            report.dropped.append((DUPLICATE if reason == DUPLICATE else "malformed row", f"line {number}: {reason}"))
     report.read = len(fixes) + len(report.dropped)
     kept, dropped = select_fixes(fixes, min_fix_type)
     report.dropped.extend(dropped)

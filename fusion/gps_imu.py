@@ -15,8 +15,8 @@ its IMU gaps; `fusion.run` joins the segments).
   fixes were independent.
 - The only priors sit on the first keyframe, where the graph needs them to be determinate: tilt from
   the accelerometer (`tilt_prior_rad`, widened ×`moving_tilt_scale` when the IMU says the vehicle was
-  not at rest), a *weak* yaw prior of `yaw_prior_sigma_rad`, the first velocity (0 ±
-  `velocity_prior_m_s` at rest, ± `moving_velocity_prior_m_s` otherwise) and the biases.
+  not at rest), a *weak* yaw prior of `yaw_prior_sigma_rad`, a weak first velocity (0 ±
+  `velocity_prior_m_s`: an IMU cannot tell standing from cruising) and the biases.
 - Heading without waiting: `heading_candidates` ISAM2 smoothers start at once from yaws 360°/n apart,
   each with that weak prior, and are fed the same factors. The output is the lowest-cost one; once the
   GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes), the others are dropped.
@@ -176,7 +176,7 @@ class GpsImuFuser:
         self.stats["at_rest_at_start"] = bool(at_rest)
         R0 = tilt_from_accel(self.imu.accel[window].mean(axis=0))
         tilt = o.tilt_prior_rad * (1.0 if at_rest else o.moving_tilt_scale)
-        v_sigma = o.velocity_prior_m_s if at_rest else o.moving_velocity_prior_m_s
+        v_sigma = o.velocity_prior_m_s
         kf = _Keyframe(t, 0, fix)
         self.keyframes.append(kf)
         bias_prior = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[o.accel_bias_prior_m_s2] * 3,

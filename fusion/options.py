@@ -37,8 +37,8 @@ class GpsImuOptions(StrictModel):
     accel_bias_prior_m_s2: float = Field(0.1, gt=0.0)
     tilt_prior_rad: float = Field(0.05, gt=0.0)  # initial roll/pitch from the accelerometer at rest
     moving_tilt_scale: float = Field(4.0, ge=1.0)  # × tilt_prior_rad when the IMU says not at rest
-    velocity_prior_m_s: float = Field(1.0, gt=0.0)  # first velocity 0 ± this, at rest
-    moving_velocity_prior_m_s: float = Field(30.0, gt=0.0)  # … and ± this when moving (a car at speed)
+    # first velocity 0 ± this: weak, as an IMU cannot tell standing from cruising (a car at speed)
+    velocity_prior_m_s: float = Field(30.0, gt=0.0)
     rest_window_s: float = Field(0.25, gt=0.0)  # IMU around the first fix looked at for rest and tilt [s]
     gps_sigma_scale: float = Field(1.0, gt=0.0)  # × eph/epv
     gps_bias_model: bool = True  # GPS error as Gauss–Markov bias + white (as the pose graph's robust mode)

@@ -1,6 +1,6 @@
 """Convert GTSAM's KITTI GPS/IMU example log into a EuRoC folder that `skytwin fuse --mode gps_imu` reads.
 
-    .venv/bin/python tools/kitti_to_euroc.py OUT [--gps-every 10] [--gps-offset 0] [--epoch-ns 0]
+    .venv/bin/python tools/kitti_to_euroc.py OUT [--gps-every 10] [--gps-offset 0] [--epoch-ns 0] [--duration S]
 
 Input (shipped in the gtsam wheel, `gtsam/Data/`):
 - `KittiEquivBiasedImu.txt`: `Time dt accelX accelY accelZ omegaX omegaY omegaZ`, seconds of day,
@@ -23,7 +23,8 @@ Output:
   outside `mav0/`, so no estimator sees it.
 
 Timestamps are `epoch_ns + round(t · 1e9)`: 0 keeps the log's seconds of day (≈ 46534 s); a Unix epoch
-(e.g. 1317024000000000000 for 2011-09-26) tests absolute timestamps.
+(e.g. 1317024000000000000 for 2011-09-26) tests absolute timestamps. `--duration` keeps only the
+first S seconds (from the first IMU row) of both streams.
 """
 
 from __future__ import annotations
@@ -72,9 +73,12 @@ def imu_sensor_yaml(meta: dict[str, float]) -> dict:
 
 
 def convert(out: Path, gps_every: int = 10, gps_offset: int = 0, epoch_ns: int = 0,
-            data_dir: Path | None = None) -> dict[str, int]:
+            data_dir: Path | None = None, duration_s: float | None = None) -> dict[str, int]:
     """Write the EuRoC folder (see the module docstring); returns row counts."""
     imu, gps, meta = read_kitti(data_dir or gtsam_data_dir())
+    if duration_s is not None:
+        t_end = imu[0, 0] + duration_s
+        imu, gps = imu[imu[:, 0] <= t_end], gps[gps[:, 0] <= t_end]
     (out / "mav0" / "imu0").mkdir(parents=True, exist_ok=True)
     (out / "mav0" / "gps0").mkdir(parents=True, exist_ok=True)
     ns = lambda t: epoch_ns + int(round(float(t) * 1e9))  # noqa: E731
@@ -112,12 +116,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gps-offset", type=int, default=0)
     parser.add_argument("--epoch-ns", type=int, default=0, help="added to every timestamp [ns]")
     parser.add_argument("--data-dir", type=Path, help="folder with the KITTI files (default: gtsam's Data/)")
+    parser.add_argument("--duration", type=float, metavar="S", help="keep only the first S seconds")
     args = parser.parse_args(argv)
     if args.gps_every < 1 or not 0 <= args.gps_offset < args.gps_every:
         print(f"kitti_to_euroc: --gps-every {args.gps_every} / --gps-offset {args.gps_offset} out of range",
               file=sys.stderr)
         return 2
-    counts = convert(args.out, args.gps_every, args.gps_offset, args.epoch_ns, args.data_dir)
+    counts = convert(args.out, args.gps_every, args.gps_offset, args.epoch_ns, args.data_dir, args.duration)
     print(f"kitti_to_euroc: {args.out}: " + ", ".join(f"{k}={v}" for k, v in counts.items()))
     return 0
 
