@@ -101,8 +101,12 @@ def main(argv: list[str] | None = None) -> int:
     results: dict = {"gps_every": args.gps_every, "heldout_fixes": len(t_held)}
     if not args.skip_reference:
         start = time.perf_counter()
-        t_ref, xyz_ref = run_reference(args.gps_every)
-        results["reference"] = {**score(t_ref, xyz_ref, t_held, xyz_held), "wall_s": time.perf_counter() - start}
+        try:
+            t_ref, xyz_ref = run_reference(args.gps_every)
+            results["reference"] = {**score(t_ref, xyz_ref, t_held, xyz_held), "wall_s": time.perf_counter() - start}
+        except RuntimeError as error:  # e.g. gtsam's IndeterminateSystemException with sparse fixes
+            results["reference_failed"] = str(error).strip().splitlines()[0]
+            print(f"reference failed: {results['reference_failed']}")
     causal, smoothed = work / "causal.txt", work / "smoothed.txt"
     start = time.perf_counter()
     proc = subprocess.run([args.skytwin, "fuse", str(dataset), "--mode", "gps_imu", "--out", str(causal),

@@ -1,6 +1,6 @@
 """A missing `imu0/sensor.yaml` or `gps0/sensor.yaml` is worth a word: estimates then rest on defaults.
 
-Without imu0's noise figures the estimators assume a generic MEMS IMU, which can move the ATE
+Without imu0's noise figures gps_imu assumes a conservative (noisy) MEMS IMU, which can move the ATE
 several-fold; without gps0's, the GPS is taken as undelayed with its origin from the first fix. The
 warning names the file and those defaults, once per file and process.
 """
@@ -14,16 +14,16 @@ log = logging.getLogger("skytwin.io")
 
 #: what each reader falls back to when a sensor's sensor.yaml is absent
 DEFAULTS: dict[str, str] = {
-    "imu0": "T_BS identity, rate from the timestamps, IMU noise gyroscope_noise_density 8.73e-5 rad/s/√Hz, "
-            "gyroscope_random_walk 2e-6 rad/s²/√Hz, accelerometer_noise_density 2.35e-3 m/s²/√Hz, "
-            "accelerometer_random_walk 2e-5 m/s³/√Hz",
+    "imu0": "T_BS identity, rate from the timestamps, gps_imu's conservative IMU noise gyroscope_noise_density "
+            "3e-4 rad/s/√Hz, gyroscope_random_walk 3e-5 rad/s²/√Hz, accelerometer_noise_density 5e-3 m/s²/√Hz, "
+            "accelerometer_random_walk 3e-4 m/s³/√Hz",
     "gps0": "T_BS identity, latency_s 0, ENU origin at the first usable fix",
 }
 
-#: the keys whose absence changes the estimates, with the value then used
+#: the keys whose absence changes the estimates, with the value then used (by gps_imu: fusion.imu.ImuNoise)
 KEY_DEFAULTS: dict[str, dict[str, str]] = {
-    "imu0": {"gyroscope_noise_density": "8.73e-5", "gyroscope_random_walk": "2e-6",
-             "accelerometer_noise_density": "2.35e-3", "accelerometer_random_walk": "2e-5"},
+    "imu0": {"gyroscope_noise_density": "3e-4", "gyroscope_random_walk": "3e-5",
+             "accelerometer_noise_density": "5e-3", "accelerometer_random_walk": "3e-4"},
     "gps0": {"latency_s": "0", "origin": "the first usable fix"},
 }
 

@@ -189,3 +189,32 @@ def test_the_gps_bias_share_is_estimated_from_the_log(kitti40_run):
     share = float(result.stdout.split("gps_bias_share=")[1].split(",")[0])
     ratio = float(result.stdout.split("gps_white_ratio=")[1].split(",")[0])
     assert 0.05 <= share <= 0.95 and share == pytest.approx(min(max(1 - ratio, 0.05), 0.95), abs=1e-3)
+
+
+@pytest.fixture(scope="module")
+def kitti_benchmark(tmp_path_factory) -> dict:
+    """benchmarks/kitti_gps_imu.py as a user runs it: GTSAM's example and skytwin on the same fixes."""
+    import json
+    import subprocess
+
+    work = tmp_path_factory.mktemp("kitti_bench")
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "kitti_gps_imu.py"
+    result = subprocess.run([sys.executable, str(script), "--work", str(work)], capture_output=True, text=True,
+                            timeout=900)
+    assert result.returncode == 0, result.stderr
+    return json.loads((work / "kitti_gps_imu.json").read_text())
+
+
+@pytest.mark.heavy
+def test_smoothed_gps_imu_is_no_worse_than_gtsams_example_on_the_real_log(kitti_benchmark):
+    r = kitti_benchmark
+    assert r["reference"]["n"] == r["smoothed"]["n"] == r["heldout_fixes"] > 400
+    assert r["smoothed"]["rmse_m"] <= 1.0 * r["reference"]["rmse_m"]
+
+
+@pytest.mark.heavy
+@pytest.mark.xfail(reason="target not met: causal ≤ 3× smoothed with one fix every 10 s (BENCHMARKS.md)",
+                   strict=False)
+def test_causal_gps_imu_dead_reckons_within_3x_smoothed(kitti_benchmark):
+    r = kitti_benchmark
+    assert r["causal"]["rmse_m"] <= 3.0 * r["smoothed"]["rmse_m"]

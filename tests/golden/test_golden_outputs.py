@@ -24,7 +24,7 @@ HERE = Path(__file__).parent
 MARKER = "skytwin-output.json"
 GOLDEN = {
     "generate_6s": "058c6e133b8e4cc1cbb44f53f4411da0c1e7dfa829cdc94ddddc8c7cbb3f9e03",
-    "run_20s_metrics": "0236cd515e5ab664794b3e93db16f92f1c0154fe225873e709714b10c4ba9dd8",
+    "run_20s_metrics": "9be72d3b7d6cb76d6c75080d6b286c8c5e473ffe3de7e98fe8d6ab6ce6a7728d",
     "twin_fuse": "586f063882bf8c047209c26635e513d00b0c26c6cab54249d692d69d40674f65",
 }
 

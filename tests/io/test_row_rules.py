@@ -85,7 +85,7 @@ def test_a_missing_imu_or_gps_sensor_yaml_is_warned_once_with_the_defaults(datas
             reader.gps_latency_s  # noqa: B018 - reads gps0/sensor.yaml
     imu = [r.getMessage() for r in caplog.records if "imu0/sensor.yaml is missing" in r.getMessage()]
     gps = [r.getMessage() for r in caplog.records if "gps0/sensor.yaml is missing" in r.getMessage()]
-    assert len(imu) == 1 and "gyroscope_noise_density 8.73e-5" in imu[0]
+    assert len(imu) == 1 and "gyroscope_noise_density 3e-4" in imu[0]
     assert len(gps) == 1 and "latency_s 0" in gps[0]
 
 
