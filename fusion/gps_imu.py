@@ -19,7 +19,8 @@ its IMU gaps; `fusion.run` joins the segments).
   `velocity_prior_m_s`: an IMU cannot tell standing from cruising) and the biases.
 - Heading without waiting: `heading_candidates` ISAM2 smoothers start at once from yaws 360°/n apart,
   each with that weak prior, and are fed the same factors. The output is the lowest-cost one; once the
-  GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes), the others are dropped.
+  GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes), or after `heading_max_wait_s`
+  (a vehicle standing still: the cost of eight graphs is then not worth paying), the others are dropped.
 - Output between keyframes: the last keyframe's state predicted through the IMU received since
   (covariance: the keyframe marginal plus the preintegration covariance). While several hypotheses
   run, the status is "initialising", and where their dead-reckoned positions disagree by more than
@@ -213,9 +214,13 @@ class GpsImuFuser:
             fixes = [kf.fix for kf in self.keyframes if kf.fix is not None]
             span = self.gps.enu[fixes][:, :2]
             baseline = float(np.linalg.norm(span - span[0], axis=1).max())
-            if len(fixes) >= 3 and baseline >= self.o.heading_min_baseline_m:
+            waited = self.keyframes[-1].t - self.keyframes[0].t
+            if (len(fixes) >= 3 and baseline >= self.o.heading_min_baseline_m) or waited > self.o.heading_max_wait_s:
                 self.hyps = [self.best]
                 self.stats["heading_resolved_t"] = self.keyframes[-1].t
+                if baseline < self.o.heading_min_baseline_m:
+                    log.warning("gps_imu: no %.1f m of GPS travel in %.0f s; keeping the best heading hypothesis, "
+                                "its yaw held only by the weak prior", self.o.heading_min_baseline_m, waited)
                 yaw = self.best.nav.pose().rotation().ypr()[0]
                 log.info("gps_imu: heading resolved at t=%.1f s: %.0f° (from the %.0f° hypothesis; costs %s)",
                          self.keyframes[-1].t, np.degrees(yaw), np.degrees(self.best.yaw0),
@@ -305,6 +310,7 @@ class GpsImuFuser:
         if len(self.hyps) > 1:
             log.warning("gps_imu: the GPS never moved %.1f m horizontally; the heading stays the best of %d "
                         "hypotheses, with its weak prior's variance", o.heading_min_baseline_m, len(self.hyps))
+            self.hyps = [self.best]
         return GpsImuResult(causal, self._smoothed(ticks), dict(self.stats))
 
     def _extrapolated(self, estimate: PoseEstimate) -> PoseEstimate:

@@ -26,6 +26,7 @@ class GpsImuOptions(StrictModel):
     keyframe_max_gap_s: float = Field(1.0, gt=0.0)  # a keyframe at least this often, fix or not
     heading_min_baseline_m: float = Field(8.0, gt=0.0)  # horizontal GPS travel before one heading is kept
     heading_candidates: int = Field(8, ge=1)  # yaw hypotheses run side by side until then (360°/n apart)
+    heading_max_wait_s: float = Field(60.0, gt=0.0)  # … or after this long without that travel [s]
     heading_iterations: int = Field(5, ge=0)  # extra ISAM2 steps per fix while several hypotheses run
     fix_iterations: int = Field(1, ge=0)  # … and once one is left
     hypothesis_spread_m: float = Field(1.0, gt=0.0)  # hypotheses' positions disagree more: GPS extrapolation

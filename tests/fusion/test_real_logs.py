@@ -218,3 +218,28 @@ def test_smoothed_gps_imu_is_no_worse_than_gtsams_example_on_the_real_log(kitti_
 def test_causal_gps_imu_dead_reckons_within_3x_smoothed(kitti_benchmark):
     r = kitti_benchmark
     assert r["causal"]["rmse_m"] <= 3.0 * r["smoothed"]["rmse_m"]
+
+
+def test_a_vehicle_that_never_moves_keeps_one_heading_hypothesis_after_the_wait(tmp_path, cli):
+    """65 s standing still (IMU at rest, 1 Hz fixes scattered 0.5 m, seeded): the yaw stays unresolved, the
+    spare hypotheses go after `heading_max_wait_s`, and the output stays at the fixes."""
+    rng = np.random.default_rng(5)
+    root = tmp_path / "still" / "mav0"
+    (root / "imu0").mkdir(parents=True)
+    (root / "gps0").mkdir()
+    t = np.arange(0, 65.0, 0.01)
+    imu = np.column_stack([(t * 1e9).round().astype(np.int64), rng.normal(0, 1e-3, (len(t), 3)),
+                           rng.normal(0, 0.02, (len(t), 3)) + [0.0, 0.0, 9.80665]])
+    (root / "imu0" / "data.csv").write_text("#timestamp [ns],wx,wy,wz,ax,ay,az\n" + "".join(
+        f"{int(r[0])},{','.join(repr(float(v)) for v in r[1:])}\n" for r in imu))
+    lines = ["#timestamp [ns],latitude [deg],longitude [deg],altitude [m],eph [m],epv [m],hdop,num_sats,fix_type"]
+    for k in range(65):
+        d = (rng.normal(0, 0.5, 3) / [111_000.0, 73_000.0, 1.0]).tolist()
+        lines.append(f"{k * 10**9},{47.0 + d[0]!r},{8.5 + d[1]!r},{400.0 + d[2]!r},0.5,0.8,1.0,10,3")
+    (root / "gps0" / "data.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "gps_imu.txt"
+    result = cli("fuse", str(tmp_path / "still"), "--mode", "gps_imu", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "keeping the best heading hypothesis" in result.stderr
+    traj = read_tum(out)
+    assert np.abs(traj.position_world[:, :2]).max() < 3.0  # 0.5-m scatter: it stays where it stands
