@@ -203,9 +203,9 @@ class GpsImuFuser:
             hyp.refresh(0, o.gps_bias_model, need_cov=False)
             self.hyps.append(hyp)
         self._last_fix_kf = kf
-        self._choose(force_cov=True)
+        self._choose()
 
-    def _choose(self, force_cov: bool = False) -> None:
+    def _choose(self) -> None:
         """Pick the lowest-cost hypothesis; drop the others once the heading is observable."""
         k = self.keyframes[-1].index
         if len(self.hyps) > 1:
