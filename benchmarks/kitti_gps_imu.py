@@ -14,7 +14,10 @@ The development log is the real KITTI IMU (100 Hz) and GPS shipped in the gtsam 
   as EuRoC, and `skytwin fuse --mode gps_imu --out causal --smoothed-out smoothed` runs on it.
 - Score: 3-D position RMSE and max [m] at the fixes the estimators did not get (i % gps_every ≠ 0,
   i ≥ 1, the reference's first pose). Trajectories are linearly interpolated to those times (both
-  skytwin outputs are ≥ 10 Hz).
+  skytwin outputs are ≥ 10 Hz). skytwin starts at its first usable fix (fix 0 sits before the log's
+  1.9-s IMU gap, so the first used one is fix 10), while the reference starts at fix 1 with a 1-m prior
+  on its position. So the ratios compare both on the held-out fixes inside skytwin's span. The
+  reference on all of them is printed as well.
 
 Prints a table and writes `kitti_gps_imu.json` in the work folder.
 """
@@ -118,8 +121,17 @@ def main(argv: list[str] | None = None) -> int:
     results["skytwin_wall_s"] = wall
     for name, path in (("smoothed", smoothed), ("causal", causal)):
         results[name] = score(*read_tum(path), t_held, xyz_held)
+    if "reference" in results:  # the ratio is taken on the fixes both cover (skytwin starts at its first fix)
+        t_s = read_tum(smoothed)[0]
+        common = (t_held >= t_s[0]) & (t_held <= t_s[-1])
+        results["reference_all"] = results["reference"]
+        results["reference"] = score(t_ref, xyz_ref, t_held[common], xyz_held[common])
     ref = results.get("reference", {}).get("rmse_m")
-    print(f"KITTI GPS/IMU, every {args.gps_every}th fix given, scored at {len(t_held)} held-out fixes")
+    print(f"KITTI GPS/IMU, every {args.gps_every}th fix given, {len(t_held)} held-out fixes")
+    if "reference_all" in results:
+        r = results["reference_all"]
+        print(f"gtsam example on all {r['n']} of them: RMSE {r['rmse_m']:.3f} m, max {r['max_m']:.2f} m; below, "
+              f"every row is scored on the {results['reference']['n']} inside skytwin's span")
     print(f"{'estimate':<22}{'RMSE [m]':>10}{'max [m]':>10}{'first 20 s':>12}{'× ref':>8}")
     for name in ("reference", "smoothed", "causal"):
         if name in results:

@@ -208,7 +208,7 @@ def kitti_benchmark(tmp_path_factory) -> dict:
 @pytest.mark.heavy
 def test_smoothed_gps_imu_is_no_worse_than_gtsams_example_on_the_real_log(kitti_benchmark):
     r = kitti_benchmark
-    assert r["reference"]["n"] == r["smoothed"]["n"] == r["heldout_fixes"] > 400
+    assert r["reference"]["n"] == r["smoothed"]["n"] > 400 and r["reference_all"]["n"] == r["heldout_fixes"]
     assert r["smoothed"]["rmse_m"] <= 1.0 * r["reference"]["rmse_m"]
 
 
