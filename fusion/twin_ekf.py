@@ -467,21 +467,16 @@ class TwinEkf:
         if self.fault:
             self.ok_run = self.ok_run + 1 if passes else 0
             unaided = float(z.t) - max(self.fault_since, self.last_velocity_t)
-            if o.max_hold_s is not None and float(z.t) - self.fault_since > o.max_hold_s:
+            held = float(z.t) - self.fault_since
+            why = (f"held {held:.1f} s > max_hold_s" if o.max_hold_s is not None and held > o.max_hold_s else
+                   f"no velocity aid for {unaided:.1f} s in a fault" if unaided > o.max_fault_unaided_s else None)
+            if why is not None:
                 self.fault = False
                 self.nis_window.clear()
                 self.cusum.reset()
                 self._reset_position(z, R_all)
                 rec.decision = "position_reset"
-                rec.reason = f"held {float(z.t) - self.fault_since:.1f} s > max_hold_s: position from the measurement"
-                return
-            if unaided > o.max_fault_unaided_s:
-                self.fault = False
-                self.nis_window.clear()
-                self.cusum.reset()
-                self._reset_position(z, R_all)
-                rec.decision = "position_reset"
-                rec.reason = f"no velocity aid for {unaided:.1f} s in a fault: position from the measurement"
+                rec.reason = f"{why}: position from the measurement"
                 return
             # consistent again: the gate passed `recover_count` times in a row, and either the CUSUM has run
             # down or (`recover_on_window`) those innovations' summed NIS is inside its χ²(3·count) quantile at
