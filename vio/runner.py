@@ -67,7 +67,8 @@ def run_dataset(path: str | Path, config: VioConfig | None = None, mode: str | N
     n_frames = len(index)
     if not n_frames:
         raise VioError(f"{reader.root}: cam0 has no frames")
-    last_frame_t = (index[-1][0] - reader.t0_ns) / 1e9
+    shift = reader.timeshift_cam_imu  # frames come on the IMU's clock
+    last_frame_t = (index[-1][0] - reader.t0_ns) / 1e9 + shift
     wall0 = time.perf_counter()
     t_read = 0.0
     stream = reader.stream(include=("imu0", "cam0"))
@@ -86,7 +87,7 @@ def run_dataset(path: str | Path, config: VioConfig | None = None, mode: str | N
     with tqdm(total=n_frames, unit="frame", disable=not progress, desc="vio") as bar:
         estimates = run_stream(vio, timed(), bar, last_frame_t)
     wall = time.perf_counter() - wall0
-    first_frame_t = (index[0][0] - reader.t0_ns) / 1e9
+    first_frame_t = (index[0][0] - reader.t0_ns) / 1e9 + shift
     if not estimates or estimates[0].t > first_frame_t + 2.0 or estimates[-1].t < last_frame_t - 1e-9:
         span_est = f"{estimates[0].t:.3f}–{estimates[-1].t:.3f} s" if estimates else "nothing"
         raise VioError(f"{reader.root}: the estimate covers {span_est}, the frames {first_frame_t:.3f}–"

@@ -34,7 +34,7 @@ from skytwin.batch.task import STAGING_DIR, SequenceJob, run_sequence
 from skytwin.batch.variation import SequencePlan, plan_sequence
 from skytwin.core.config import load_yaml
 from skytwin.core.errors import BatchError, SkytwinError
-from skytwin.core.scenario import Scenario, load_scenario
+from skytwin.core.scenario import Scenario, load_scenario, scenario_from_truth
 from skytwin.io.marker import write_marker
 
 log = logging.getLogger(__name__)
@@ -106,7 +106,7 @@ def _adoptable(folder: Path, plan: SequencePlan) -> str | None:
         digest = "sha256:" + hashlib.sha256(sums.read_bytes()).hexdigest()
         verify_checksums(folder, digest, full=True)
         recorded = load_yaml(folder / "truth" / "variation.yaml")
-        scenario = Scenario.model_validate(load_yaml(folder / "truth" / "scenario.yaml"))
+        scenario = scenario_from_truth(load_yaml(folder / "truth" / "scenario.yaml"), str(folder))
     except (OSError, ValueError, SkytwinError):
         return None
     want = _variation_record(plan)

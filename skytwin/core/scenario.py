@@ -172,11 +172,100 @@ class CameraConfig(StrictModel):
     translation_body_m: Vec3 = (0.10, 0.0, 0.0)
     effects: list[str] | None = None
 
+    @field_validator("intrinsics")
+    @classmethod
+    def _focal(cls, value):
+        if value is not None and not (value[0] > 0 and value[1] > 0):
+            raise ValueError(f"focal lengths fx, fy must be positive, got {list(value[:2])}")
+        return value
+
     @field_validator("resolution")
     @classmethod
     def _resolution(cls, value: tuple[int, int]) -> tuple[int, int]:
         if not (16 <= value[0] <= 8192 and 16 <= value[1] <= 8192):
             raise ValueError(f"resolution must be within 16..8192 px, got {list(value)}")
+        return value
+
+
+class CalibrationConfig(StrictModel):
+    """How the rig's true calibration differs from what a calibration tool reported (`sensor.yaml`).
+
+    The written values are the scenario's (the camera intrinsics and mount, the IMU's scale factor and
+    misalignment, the datasheet noise below); the true ones, which the renderer and the simulator use, are
+    drawn once per seed (stream "calibration") with these 1-σ of written − true. `calibration: perfect`
+    writes exactly what was simulated (the old behaviour).
+
+    Time (Kalibr's convention, t_imu = t_cam + timeshift_cam_imu): the camera stamps each frame
+    `time_offset_s` (uniform in [low, high], fixed per seed) after its true exposure time, plus a white
+    per-frame jitter of σ `timestamp_jitter_s`; the true shift is therefore negative. `written_timeshift`
+    `zero` writes 0 (an uncalibrated rig), `estimate` writes the truth plus N(0, `timeshift_estimate_sigma_s`).
+
+    Explicit true values (`true_*`) replace the draws, for experiments that need one exact error.
+    Defaults: fx/fy 0.3 %, cx/cy 1.5 px, camera–IMU rotation 0.5° and translation 5 mm per axis, IMU scale
+    0.5 % and misalignment 0.1° per axis (typical of a Kalibr camera–IMU calibration of a MEMS rig).
+    The datasheet noise is the InvenSense MPU-6000 product specification rev. 3.4 §6.1–6.2: rate noise
+    spectral density 0.005 deg/s/√Hz, accelerometer 400 µg/√Hz; it gives no bias figures, so the random
+    walks are the generic MEMS values a user would pick (Kalibr's wiki starting point, inflated).
+    """
+
+    perfect: bool = False
+    focal_sigma_fraction: float = Field(0.003, ge=0.0, le=0.1)
+    principal_point_sigma_px: float = Field(1.5, ge=0.0, le=50.0)
+    extrinsic_rotation_sigma_deg: float = Field(0.5, ge=0.0, le=10.0)
+    extrinsic_translation_sigma_m: float = Field(0.005, ge=0.0, le=0.1)
+    imu_scale_sigma_fraction: float = Field(0.005, ge=0.0, le=0.1)
+    imu_misalignment_sigma_deg: float = Field(0.1, ge=0.0, le=5.0)
+    time_offset_s: tuple[float, float] = (0.003, 0.008)
+    written_timeshift: Literal["zero", "estimate"] = "zero"
+    timeshift_estimate_sigma_s: float = Field(0.0005, ge=0.0, le=0.1)
+    timestamp_jitter_s: float = Field(0.0005, ge=0.0, le=0.01)
+    gyroscope_noise_density: float = Field(8.73e-5, gt=0.0)  # rad/s/√Hz, datasheet (written)
+    gyroscope_random_walk: float = Field(4.0e-6, gt=0.0)  # rad/s²/√Hz (written)
+    accelerometer_noise_density: float = Field(3.92e-3, gt=0.0)  # m/s²/√Hz, datasheet (written)
+    accelerometer_random_walk: float = Field(4.0e-5, gt=0.0)  # m/s³/√Hz (written)
+    true_intrinsics: tuple[float, float, float, float] | None = None  # [fx, fy, cx, cy] px
+    true_R_body_camera: tuple[Vec3, Vec3, Vec3] | None = None  # 3×3 rotation, optical → body FLU
+    true_translation_body_m: Vec3 | None = None
+    true_timeshift_cam_imu_s: float | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _keyword(cls, value: Any) -> Any:
+        if value == "perfect":
+            return {"perfect": True}
+        if isinstance(value, str):
+            raise ValueError(f"calibration must be 'perfect' or a mapping, got {value!r}")
+        return value
+
+    @field_validator("time_offset_s")
+    @classmethod
+    def _offset_range(cls, value: tuple[float, float]) -> tuple[float, float]:
+        if not -0.5 <= value[0] <= value[1] <= 0.5:
+            raise ValueError(f"time_offset_s must be [low, high] with -0.5 <= low <= high <= 0.5 s, got {list(value)}")
+        return value
+
+    @field_validator("true_timeshift_cam_imu_s")
+    @classmethod
+    def _shift(cls, value: float | None) -> float | None:
+        if value is not None and not abs(value) <= 0.5:
+            raise ValueError(f"a camera–IMU time offset must be within ±0.5 s, got {value}")
+        return value
+
+    @field_validator("true_intrinsics")
+    @classmethod
+    def _focal(cls, value):
+        if value is not None and not (value[0] > 0 and value[1] > 0):
+            raise ValueError(f"focal lengths fx, fy must be positive, got {list(value[:2])}")
+        return value
+
+    @field_validator("true_R_body_camera")
+    @classmethod
+    def _rotation(cls, value):
+        if value is not None:
+            R = np.asarray(value, dtype=float)
+            error = float(np.abs(R @ R.T - np.eye(3)).max())
+            if not np.isfinite(R).all() or error > 1e-6 or np.linalg.det(R) < 0:
+                raise ValueError(f"not a rotation (|R·Rᵀ−I|max = {error:.2e}, det = {np.linalg.det(R):.4f})")
         return value
 
 
@@ -292,9 +381,19 @@ class Scenario(StrictModel):
     trajectory: TrajectoryConfig = Field(default_factory=TrajectoryConfig)
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     wind: WindConfig = Field(default_factory=WindConfig)
+    calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
+    #: `on`: the sensors' realism (optics, vibration, GPS quality) at its defaults; `off`: the older, idealised
+    #: sensors. `calibration: perfect` with `sensor_realism: off` reproduces the older datasets byte for byte.
+    sensor_realism: Literal["on", "off"] = "on"
     #: the twin EKF's Q, R, gating and drift-detector parameters (`skytwin.core.twin_ekf_options.TwinEkfOptions`
     #: fields, over the closed loop's defaults); checked by `skytwin run` before it flies
     twin_ekf: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("sensor_realism", mode="before")
+    @classmethod
+    def _yaml_boolean(cls, value: Any) -> Any:
+        """YAML 1.1 reads a bare on/off as a boolean."""
+        return {True: "on", False: "off"}.get(value, value) if isinstance(value, bool) else value
 
     @field_validator("twin_ekf")
     @classmethod
@@ -312,6 +411,21 @@ class Scenario(StrictModel):
             raise ValueError(problems) from None
         return value
 
+    @property
+    def legacy(self) -> bool:
+        """Perfect calibration and idealised sensors: the older data, with no new truth files."""
+        return self.calibration.perfect and self.sensor_realism == "off"
+
+    def truth_dump(self) -> dict[str, Any]:
+        """The scenario as truth/scenario.yaml holds it: sections at their older values are left out (so
+        older data stays byte-identical), and `scenario_from_truth` puts them back."""
+        data = self.model_dump(mode="json")
+        if self.calibration.perfect and self.calibration == CalibrationConfig(perfect=True):
+            data.pop("calibration")
+        if self.sensor_realism == "off":
+            data.pop("sensor_realism")
+        return data
+
     def rng(self, stream: str) -> np.random.Generator:
         """The Generator of one named stream, seeded from this scenario's seed."""
         return stream_rng(self.seed, stream)
@@ -324,6 +438,20 @@ class Scenario(StrictModel):
         if seed is not None:
             data["seed"] = seed
         return validate(Scenario, data, f"scenario {self.name!r} overrides")
+
+
+#: what a truth/scenario.yaml without these keys meant when it was written (before they existed)
+_TRUTH_ABSENT = {"calibration": "perfect", "sensor_realism": "off"}
+#: top-level keys a truth/scenario.yaml may lack (`Scenario.truth_dump` leaves them out at their older values)
+TRUTH_OPTIONAL = tuple(_TRUTH_ABSENT)
+
+
+def scenario_from_truth(data: dict[str, Any], source: str) -> Scenario:
+    """The Scenario of a dataset's truth/scenario.yaml (`Scenario.truth_dump`): absent sections are the older
+    behaviour, not today's defaults."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
+    return validate(Scenario, {**_TRUTH_ABSENT, **data}, source)
 
 
 def scenario_names() -> list[str]:

@@ -18,6 +18,7 @@ Everything except `timing` is deterministic.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +43,9 @@ from skytwin.io.truth import TruthReader
 
 NEES_DOF = 3
 MAX_DIFF_S = 0.01  # association tolerance [s] (evo's default)
+
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -140,6 +144,13 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
     return MethodResult(name, metrics, t, err, sigma, aligned)
 
 
+def truth_scenario_gaps(scenario: dict[str, Any]) -> list[str]:
+    """The top-level keys every `Scenario.truth_dump` writes that `scenario` lacks."""
+    from skytwin.core.scenario import TRUTH_OPTIONAL, Scenario
+
+    return [k for k in Scenario.model_fields if k not in TRUTH_OPTIONAL and k not in scenario]
+
+
 def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
     info: dict[str, Any] = {"dataset": truth_reader.root.name}
     scenario: dict[str, Any] = {}
@@ -148,6 +159,10 @@ def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
             scenario = truth_reader.scenario() or {}
         except SkytwinError as error:
             raise EvalError(f"{truth_reader.root}/truth/scenario.yaml: {error}") from None
+        missing = truth_scenario_gaps(scenario)
+        if missing:  # a whole truth_dump has every key: this one was cut short or edited
+            log.warning("%s/truth/scenario.yaml: missing %s (a truncated file?); scored without them",
+                        truth_reader.root, ", ".join(missing))
     for key in ("name", "seed", "duration_s"):
         if key in scenario:
             info[key] = scenario[key]

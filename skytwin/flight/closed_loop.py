@@ -101,7 +101,7 @@ def online_estimator(rig):
     from skytwin.vio.options import VioConfig
 
     scenario = rig.scenario
-    noise = rig.sensors.imu.kalibr_noise()
+    noise = rig.written_imu_noise()
     imu = {k: float(v) for k, v in noise.items() if k in ("gyroscope_noise_density", "accelerometer_noise_density",
                                                           "gyroscope_random_walk", "accelerometer_random_walk",
                                                           "rate_hz")}
@@ -181,6 +181,7 @@ class ClosedLoop:
         s, o, est = self.scenario, self.options, self.estimator
         last_frame_t = round(s.duration_s * s.camera.rate_hz) / s.camera.rate_hz
         stream = StreamSink(mag=est.add_mag, gps=est.add_gps, last_frame_t=last_frame_t,
+                            tolerance_s=0.5 / s.camera.rate_hz,
                             frame=lambda frame, last: est.add_frame(frame, force_keyframe=last))
         step = 1.0 / s.camera.rate_hz
 

@@ -9,6 +9,11 @@ streams on a `FlightDriver` (every sample lands on a physics step):
    sensor to the sinks;
 3. the camera at its rate: a frame is rendered now and delivered to the sinks one camera period later,
    while its effects run on the camera's worker and the physics goes on.
+
+The rig's calibration (`skytwin.flight.calibration`) is drawn per seed: the camera renders with the true
+intrinsics and mount, the IMU has the true scale factor and misalignment, and a frame carries the camera's
+stamp (its true time shifted by the camera–IMU offset, plus jitter) and the written intrinsics. Everything an
+estimator is given (`dataset_meta`, `T_body_camera`, `written_imu_noise`) is the written calibration.
 """
 
 from __future__ import annotations
@@ -16,11 +21,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from skytwin.core.scenario import Scenario
+from skytwin.flight.calibration import RigCalibration, draw_calibration
 from skytwin.flight.camera import camera_intrinsics, camera_motion, camera_mount, camera_pose
 from skytwin.flight.sinks import Sink
 
@@ -79,11 +85,13 @@ class Rig:
     sim: object  #: `skytwin.vehicle.sim.QuadrotorSim` of the real vehicle
     trajectory: object
     sensors: object  #: `skytwin.vehicle.sensors.SensorSuite`
-    T_body_camera: np.ndarray
+    T_body_camera: np.ndarray  #: the written mount (what the estimators are told); the truth is in `calibration`
+    calibration: RigCalibration
     playground: object | None = None
     camera: object | None = None  #: `skytwin.render.camera.RgbdCamera`, or None without rendering
     stages: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
     _pending: list = field(default_factory=list)
+    _stamps: np.random.Generator | None = None
     _sinks: Sequence[Sink] = ()
 
     @classmethod
@@ -102,8 +110,11 @@ class Rig:
         truth, sim = real_vehicle(scenario, world_fragment=fragment)
         trajectory = build_trajectory(scenario.trajectory, scenario.duration_s)
         sky = gps_footprints(playground.layout) if scene and scenario.scene.gps_blocking else None
-        rig = cls(scenario, truth, sim, trajectory, SensorSuite.from_scenario(scenario, sky=sky),
-                  camera_mount(scenario), playground if scene else None)
+        calibration = draw_calibration(scenario, camera_intrinsics(scenario), camera_mount(scenario))
+        rig = cls(scenario, truth, sim, trajectory,
+                  SensorSuite.from_scenario(scenario, sky=sky, imu_config=calibration.imu_true),
+                  calibration.T_body_camera_written, calibration, playground if scene else None)
+        rig._stamps = calibration.stamp_rng(scenario)
         if camera:
             rig.camera = rig._make_camera(effect_params)
         return rig
@@ -113,7 +124,7 @@ class Rig:
 
         s = self.scenario
         effects = "default" if s.camera.effects is None else s.camera.effects
-        rgbd = RgbdCamera(camera_intrinsics(s), effects=effects, seed=int(s.rng("cam0").integers(2**31)),
+        rgbd = RgbdCamera(self.calibration.intrinsics_true, effects=effects, seed=int(s.rng("cam0").integers(2**31)),
                           playground=self.playground, effect_params=effect_params)
         rgbd.render_raw = _timed(rgbd.render_raw, self.stages, "render")  # splits GL from the effects
         return rgbd
@@ -132,16 +143,34 @@ class Rig:
         from skytwin.io.writer import DatasetMeta
         from skytwin.vehicle.truth import truth_params_dict
 
-        intrinsics = self.camera.intrinsics if self.camera is not None else None
-        return DatasetMeta.from_scenario(self.scenario, self.sensors.imu.kalibr_noise(), intrinsics,
+        cal = self.calibration
+        meta = DatasetMeta.from_scenario(self.scenario, self.written_imu_noise(), self.written_intrinsics,
                                          self.T_body_camera, truth_params=truth_params_dict(self.truth))
+        if self.scenario.legacy:
+            return meta
+        truth = cal.truth_yaml(self.sensors.imu.kalibr_noise(), self.camera is not None)
+        return replace(meta, T_body_camera_true=cal.T_body_camera_true, calibration_truth=truth, wind=True,
+                       camera_extra={"timeshift_cam_imu": float(cal.timeshift_written_s)},
+                       imu_extra=cal.imu_keys(cal.imu_written))
+
+    @property
+    def written_intrinsics(self):
+        """The camera's intrinsics as the calibration tool reported them (None without a camera)."""
+        if self.camera is None:
+            return None
+        k, w = self.camera.intrinsics, self.calibration.intrinsics_written
+        return replace(k, fx=w.fx, fy=w.fy, cx=w.cx, cy=w.cy)
+
+    def written_imu_noise(self) -> dict[str, float]:
+        """The IMU noise figures an estimator is told: the datasheet's (the generator's with `perfect`)."""
+        return dict(self.calibration.imu_noise_written or self.sensors.imu.kalibr_noise())
 
     def online_imu(self):
         """A second model of the `imu0` stream, measured one sample at a time (the same numbers as the
         recorded one): what a closed loop's estimator and rate loop see."""
         from skytwin.vehicle.sensors import SensorSuite
 
-        return SensorSuite.from_scenario(self.scenario).imu
+        return SensorSuite.from_scenario(self.scenario, imu_config=self.calibration.imu_true).imu
 
     @property
     def truth_params_differ(self) -> bool:
@@ -169,6 +198,10 @@ class Rig:
         state = d.sim.state()
         for sink in self._sinks:
             sink.imu_state(state)
+        if not self.scenario.legacy:
+            wind = d.sim.wind_velocity_world
+            for sink in self._sinks:
+                sink.wind(state.t, wind)
         self.stages["sensors"] += time.perf_counter() - t0
 
     def _sensor_hook(self, stream: SensorStream) -> Callable:
@@ -188,10 +221,10 @@ class Rig:
         def hook(t: float, d) -> None:
             if self.camera is not None:
                 state = d.sim.state()
-                future = self.camera.render_async(camera_pose(state, self.T_body_camera), t,
-                                                  motion=camera_motion(state, self.T_body_camera))
+                T_bc = self.calibration.T_body_camera_true
+                future = self.camera.render_async(camera_pose(state, T_bc), t, motion=camera_motion(state, T_bc))
                 self.deliver_pending()  # the previous frame: one camera period of pipeline latency
-                self._pending.append(future)
+                self._pending.append((future, self.calibration.stamp(t, self._stamps)))
             if on_tick is not None:
                 on_tick(t)
 
@@ -202,7 +235,10 @@ class Rig:
         if not self._pending:
             return
         t0 = time.perf_counter()
-        frame, _truth = self._pending.pop().result()
+        future, stamp = self._pending.pop()
+        frame, _truth = future.result()
+        if not self.calibration.perfect:  # what the camera says: its stamp, the written intrinsics
+            frame = replace(frame, t=stamp, intrinsics=self.written_intrinsics)
         t1 = time.perf_counter()
         self.stages["effects"] += t1 - t0
         for sink in self._sinks:

@@ -40,6 +40,9 @@ class Sink:
     def frame(self, frame: RgbdFrame) -> None:
         """A rendered RGB-D frame."""
 
+    def wind(self, t: float, wind_world: np.ndarray) -> None:
+        """The wind the vehicle met at an IMU instant [m/s, ENU] (truth; not with the older data)."""
+
     def flush(self) -> None:
         """Write what is buffered (the flight goes on)."""
 
@@ -81,6 +84,9 @@ class DatasetSink(Sink):
     def mag(self, sample) -> None:
         self.writer.mag(sample)
 
+    def wind(self, t: float, wind_world: np.ndarray) -> None:
+        self.writer.wind(t, wind_world)
+
     def baro(self, sample) -> None:
         self.writer.baro(sample)
 
@@ -115,8 +121,11 @@ class StreamSink(Sink):
     any of them None. `frame` gets `(frame, last)`, `last` True for the flight's final frame."""
 
     def __init__(self, *, mag: Callable | None = None, gps: Callable | None = None,
-                 frame: Callable[[RgbdFrame, bool], None] | None = None, last_frame_t: float = float("inf")) -> None:
+                 frame: Callable[[RgbdFrame, bool], None] | None = None, last_frame_t: float = float("inf"),
+                 tolerance_s: float = 1e-9) -> None:
         self._mag, self._gps, self._frame, self.last_frame_t = mag, gps, frame, last_frame_t
+        #: a frame's stamp may differ from its exposure time by the camera–IMU offset and jitter
+        self.tolerance_s = tolerance_s
 
     def mag(self, sample) -> None:
         if self._mag is not None:
@@ -128,7 +137,7 @@ class StreamSink(Sink):
 
     def frame(self, frame: RgbdFrame) -> None:
         if self._frame is not None:
-            self._frame(frame, frame.t >= self.last_frame_t - 1e-9)
+            self._frame(frame, frame.t >= self.last_frame_t - self.tolerance_s)
 
 
 class SampleFrames(Sink):

@@ -178,6 +178,22 @@ class EurocReader:
             return 0.0
         return self._number("gps0", "latency_s", self.sensor_yaml("gps0").get("latency_s", 0.0))
 
+    @property
+    def timeshift_cam_imu(self) -> float:
+        """cam0's Kalibr `timeshift_cam_imu` [s] (t_imu = t_cam + shift; 0 if not stated). `frames` applies it,
+        so frame times are on the IMU's clock."""
+        if not self.has("cam0"):
+            return 0.0
+        value = self.sensor_yaml("cam0").get("timeshift_cam_imu", 0.0)
+        try:
+            shift = float(value)
+        except (TypeError, ValueError):
+            shift = float("nan")
+        if not abs(shift) <= 0.5:
+            raise DatasetError(f"{self.root / 'cam0' / 'sensor.yaml'}: timeshift_cam_imu {value!r} is not a time "
+                               "offset within ±0.5 s")
+        return shift
+
     def _number(self, sensor: str, key: str, value: Any, positive: bool = False) -> float:
         """A finite number from a sensor.yaml (> 0 if `positive`); DatasetError naming the file and key."""
         try:
@@ -282,7 +298,8 @@ class EurocReader:
         return image
 
     def frames(self, tolerance_s: float = 0.005) -> Iterator[RgbdFrame]:
-        """Lazy RgbdFrames from cam0 with depth0 matched by timestamp (nearest within `tolerance_s`).
+        """Lazy RgbdFrames from cam0 with depth0 matched by timestamp (nearest within `tolerance_s`), at their
+        stamps on the IMU's clock (`timeshift_cam_imu` applied).
 
         Grey images are expanded to 3 channels; without depth0 (or an unmatched frame) depth is all
         zeros (= invalid). Depth PNGs must be 16-bit.
@@ -290,6 +307,7 @@ class EurocReader:
         if not self.has("cam0"):
             raise DatasetError(f"{self.root}: has no cam0/data.csv")
         intrinsics = self.intrinsics("cam0")
+        shift = self.timeshift_cam_imu
         depth_index = self.frame_index("depth0")
         depth_ns = np.array([ns for ns, _ in depth_index], dtype=np.int64)
         scale = self.depth_scale if depth_index else 1000.0
@@ -312,7 +330,7 @@ class EurocReader:
             if depth is None:
                 depth = np.zeros(rgb.shape[:2], dtype=np.uint16)
             try:
-                yield RgbdFrame(self._t(ns), rgb, depth, intrinsics, scale)
+                yield RgbdFrame(self._t(ns) + shift if shift else self._t(ns), rgb, depth, intrinsics, scale)
             except CheckError as error:
                 raise DatasetError(f"{self.root / 'cam0' / 'data' / name}: {error}") from None
 

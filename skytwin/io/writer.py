@@ -7,6 +7,8 @@
     OUT/mav0/mag0, baro0, setpoint0, actuator0/{data.csv, sensor.yaml}
     OUT/mav0/state_groundtruth_estimate0/{data.csv, sensor.yaml} body pose in world ENU (truth)
     OUT/truth/params.yaml, OUT/truth/scenario.yaml             what the twin does not know (truth)
+    OUT/truth/calibration.yaml, OUT/truth/wind.csv             the true calibration, the wind met (truth;
+                                                               not written for the older, idealised data)
     OUT/tum/{rgb.txt, depth.txt, groundtruth.txt, associations.txt, orbslam3_rgbd.yaml, kalibr_imu.yaml}
 
 t = 0 is the scenario start; EuRoC timestamps are integer ns, TUM ones the same instants in seconds.
@@ -67,6 +69,7 @@ BARO_HEADER = "#timestamp [ns],pressure [Pa],temperature [degC]"
 SETPOINT_HEADER = "#timestamp [ns],p_x [m],p_y [m],p_z [m],v_x [m s^-1],v_y [m s^-1],v_z [m s^-1],yaw [rad]"
 ACTUATOR_HEADER = "#timestamp [ns],u1,u2,u3,u4"
 FAULTS_HEADER = "#t_start [s],t_end [s],kind,axis,magnitude"
+WIND_HEADER = "#timestamp [ns],w_x [m s^-1],w_y [m s^-1],w_z [m s^-1]"
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,11 @@ class DatasetMeta:
     `T_body_camera` is cam0's (and depth0's) T_BS: p_body = T_BS · p_optical. `imu_noise` holds the
     Kalibr keys (gyroscope_noise_density, gyroscope_random_walk, accelerometer_noise_density,
     accelerometer_random_walk). `truth_params` and `scenario` go under truth/ (evaluation only).
+
+    With a calibration that is not perfect, `T_body_camera` is the written mount and `T_body_camera_true`
+    the true one (the TUM ground truth is the true camera's pose); `camera_extra` / `imu_extra` add written
+    keys to cam0+depth0 / imu0's sensor.yaml, `calibration_truth` is truth/calibration.yaml and `wind` asks
+    for truth/wind.csv.
     """
 
     origin: Origin
@@ -94,6 +102,11 @@ class DatasetMeta:
     truth_params: dict[str, Any] | None = None
     scenario: dict[str, Any] | None = None
     extra_sensor_info: dict[str, dict[str, Any]] = field(default_factory=dict)
+    T_body_camera_true: np.ndarray | None = None
+    camera_extra: dict[str, Any] = field(default_factory=dict)
+    imu_extra: dict[str, Any] = field(default_factory=dict)
+    calibration_truth: dict[str, Any] | None = None
+    wind: bool = False
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, imu_noise: dict[str, float], intrinsics: Intrinsics | None,
@@ -104,7 +117,7 @@ class DatasetMeta:
             gps_faults=tuple(scenario.gps.faults), intrinsics=intrinsics, T_body_camera=np.asarray(T_body_camera),
             camera_rate_hz=scenario.camera.rate_hz, mag_rate_hz=scenario.mag.rate_hz,
             baro_rate_hz=scenario.baro.rate_hz, truth_params=truth_params,
-            scenario=scenario.model_dump(mode="json"),
+            scenario=scenario.truth_dump(),
             extra_sensor_info={
                 "mag0": {"field_model": {"declination_deg": scenario.mag.declination_deg,
                                          "inclination_deg": scenario.mag.inclination_deg,
@@ -232,6 +245,8 @@ class DatasetWriter:
             self._tables[name] = _Table(mav / name / "data.csv", header, name)
         (self._tmp / "tum").mkdir()
         (self._tmp / "truth").mkdir()
+        if self.meta.wind:
+            self._tables["wind"] = _Table(self._tmp / "truth" / "wind.csv", WIND_HEADER, "truth/wind.csv")
         self._tables["tum_gt"] = _Table(self._tmp / "tum" / "groundtruth.txt",
                                         "# colour camera (cam0 optical) pose in world ENU, TUM convention\n"
                                         "# timestamp tx ty tz qx qy qz qw", "tum/groundtruth.txt")
@@ -259,6 +274,11 @@ class DatasetWriter:
         values = [fix.latitude_deg, fix.longitude_deg, fix.altitude_m, fix.eph_m, fix.epv_m, fix.hdop,
                   int(fix.num_sats), int(fix.fix_type)]
         self._guard(lambda: self._tables["gps0"].row(seconds_to_ns(fix.t), values))
+
+    def wind(self, t: float, wind_world: np.ndarray) -> None:
+        """truth/wind.csv: the wind the vehicle met [m/s, ENU] (only when the meta asks for it)."""
+        if "wind" in self._tables:
+            self._guard(lambda: self._tables["wind"].row(seconds_to_ns(t), [float(v) for v in wind_world]))
 
     def mag(self, sample: MagSample) -> None:
         self._guard(lambda: self._tables["mag0"].row(seconds_to_ns(sample.t), list(sample.field_uT)))
@@ -301,8 +321,9 @@ class DatasetWriter:
         p = np.asarray(position_world, dtype=float)
         q = np.asarray(quat_wxyz, dtype=float)
         R_wb = Rotation.from_quat(q[:, [1, 2, 3, 0]])
-        R_bc = Rotation.from_matrix(self.meta.T_body_camera[:3, :3])
-        p_c = p + R_wb.apply(self.meta.T_body_camera[:3, 3])
+        T_bc = self.meta.T_body_camera if self.meta.T_body_camera_true is None else self.meta.T_body_camera_true
+        R_bc = Rotation.from_matrix(T_bc[:3, :3])
+        p_c = p + R_wb.apply(T_bc[:3, 3])
         q_c = (R_wb * R_bc).as_quat()  # xyzw
         q_c[q_c[:, 3] < 0] *= -1.0
 
@@ -424,6 +445,7 @@ class DatasetWriter:
         self._write_text("mav0/imu0/sensor.yaml", dump_yaml({
             "sensor_type": "imu", "comment": "body FLU = IMU frame; Kalibr continuous-time noise figures",
             "T_BS": identity, "rate_hz": float(m.imu_rate_hz), **{k: float(v) for k, v in m.imu_noise.items()},
+            **m.imu_extra,
         }))
         self._write_text("mav0/gps0/sensor.yaml", dump_yaml({
             "sensor_type": "gnss", "comment": "fix time of validity; delivered latency_s later; eph/epv 1-sigma "
@@ -455,6 +477,7 @@ class DatasetWriter:
                 "resolution": [int(k.width), int(k.height)], "camera_model": "pinhole",
                 "intrinsics": k.as_list(), "distortion_model": k.distortion_model,
                 "distortion_coefficients": [float(c) for c in k.distortion_coefficients] or [0.0, 0.0, 0.0, 0.0],
+                **m.camera_extra,
             }
             self._write_text("mav0/cam0/sensor.yaml", dump_yaml({
                 "sensor_type": "camera", "comment": "RGB, 8-bit PNG, optical frame", **camera}))
@@ -474,3 +497,5 @@ class DatasetWriter:
              **(m.truth_params or {})}))
         if m.scenario is not None:
             self._write_text("truth/scenario.yaml", dump_yaml(m.scenario))
+        if m.calibration_truth is not None:
+            self._write_text("truth/calibration.yaml", dump_yaml(m.calibration_truth))

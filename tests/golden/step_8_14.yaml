@@ -2,6 +2,9 @@
 name: golden-step
 description: 20 s of the default laps with a sudden 10 m east GPS step at 8-14 s
 seed: 0
+# the older, idealised rig: these hashes predate the calibration draw and the sensor realism
+calibration: perfect
+sensor_realism: off
 duration_s: 20.0
 trajectory:
   kind: laps_figure8

@@ -1,6 +1,6 @@
 """Golden hashes: three outputs that refactors must leave byte-identical.
 
-- a 6-s `skytwin generate` dataset (rendered camera included);
+- a 6-s `skytwin generate` dataset (rendered camera included) of the default scenario;
 - `metrics.json` less `timing` of a 20-s `skytwin run` whose GPS steps at 8-14 s (so the twin EKF's
   fault path runs);
 - `skytwin twin-fuse` over that run's dataset and its `gps_vo_imu_naive` trajectory.
@@ -8,6 +8,9 @@
 Each hash is SHA-256 over the sorted relative paths and the bytes of every file. The output-folder marker
 (`skytwin-output.json`) records the command line and version, not data, so it is left out. A change that
 alters an output on purpose updates the hash here in the same commit and says why.
+
+Both scenarios say `calibration: perfect` and `sensor_realism: off`: the older, idealised rig, which must stay
+byte-identical (no new truth files either).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 HERE = Path(__file__).parent
 MARKER = "skytwin-output.json"
@@ -57,10 +61,21 @@ def run_out(tmp_path_factory) -> Path:
     return out
 
 
+def legacy_scenario(name: str, folder: Path) -> Path:
+    """The shipped scenario `name` with `calibration: perfect` and `sensor_realism: off` (the older data)."""
+    from skytwin.core.config import resolve_shipped
+
+    data = yaml.safe_load(resolve_shipped(name, "scenarios", "scenario")[0].read_text())
+    data.update(calibration="perfect", sensor_realism="off")
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 def test_generate_6s_dataset(tmp_path: Path) -> None:
     out = tmp_path / "ds"
-    _cli("generate", "--scenario", "default", "--out", str(out), "--duration", "6", "--seed", "1000",
-         "--no-progress")
+    _cli("generate", "--scenario", str(legacy_scenario("default", tmp_path)), "--out", str(out), "--duration", "6",
+         "--seed", "1000", "--no-progress")
     assert tree_hash(out) == GOLDEN["generate_6s"]
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from skytwin.core.scenario import Scenario
+from skytwin.core.scenario import ImuConfig, Scenario
 from skytwin.vehicle.sensors.baro import BaroModel
 from skytwin.vehicle.sensors.gps import GpsModel
 from skytwin.vehicle.sensors.imu import ImuModel
@@ -24,9 +24,10 @@ class SensorSuite:
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, sky: SkyMask | Sequence[BuildingFootprint] | None = None,
-                      noise: bool = True) -> SensorSuite:
+                      noise: bool = True, imu_config: ImuConfig | None = None) -> SensorSuite:
+        """`imu_config` replaces the scenario's IMU section (the rig's true calibration of it)."""
         return cls(
-            imu=ImuModel(scenario.imu, scenario.rng("imu0"), noise=noise),
+            imu=ImuModel(imu_config or scenario.imu, scenario.rng("imu0"), noise=noise),
             gps=GpsModel(scenario.gps, scenario.origin, scenario.rng("gps0"), sky=sky, noise=noise),
             mag=MagModel(scenario.mag, scenario.rng("mag0"), noise=noise),
             baro=BaroModel(scenario.baro, scenario.origin.altitude, scenario.rng("baro0"), noise=noise),
