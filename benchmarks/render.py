@@ -10,6 +10,9 @@ name. Reproduce with:  .venv/bin/python benchmarks/render.py [--frames N]
 (d) stock pyrender, default lit shading (PBR, one directional light), on the exported .glb
 (e) stock pyrender + only our shader-cache fix, lit, same .glb
 (f) MuJoCo's own renderer (textured meshes, headlight) on the same geometry
+
+Then the camera model's split (`--camera-model-only` prints just this): what kornia computes once per camera
+or on a few hundred keypoints, against OpenCV, and the per-frame `cv2.remap` that applies its tables.
 """
 
 from __future__ import annotations
@@ -141,12 +144,64 @@ def mujoco_renderer(playground, workdir: Path):
     return render, renderer
 
 
+def _best_of(fn, repeats: int = 5) -> float:
+    """The fastest of `repeats` calls [s] (the least disturbed by a shared machine)."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def camera_model_split() -> None:
+    """kornia (once per camera, per keyframe) against OpenCV, and the per-frame remap, in ms."""
+    import torch
+    from kornia.geometry.calibration import undistort_image, undistort_points
+
+    from skytwin.core.camera_model import CameraModel
+    from skytwin.core.measurements import Intrinsics
+    from skytwin.render.effects import EffectParams
+
+    k = Intrinsics(K.fx, K.fy, K.cx, K.cy, K.width, K.height, "radtan", EffectParams().distortion_coefficients)
+    model = CameraModel(k)
+    model.undistort(np.zeros((1, 2)))  # torch's first-call set-up, not counted
+    rng = np.random.default_rng(0)
+    keypoints = rng.uniform([0, 0], [k.width, k.height], (300, 2))
+    image = rng.integers(0, 255, (k.height, k.width, 3), dtype=np.uint8)
+    map_x, map_y = model.distortion_map(k.K)
+    grid = torch.as_tensor(model.pixel_grid().reshape(-1, 2))
+    Kt, dt = torch.as_tensor(k.K), torch.as_tensor(model.dist)
+    image_t = torch.as_tensor(image).permute(2, 0, 1)[None].float()
+    rows = [
+        ("once per camera", "lens table, kornia on an 8-px grid + splines", lambda: model.distortion_map(k.K)),
+        ("once per camera", "undistort table, kornia (8-px grid + splines)", lambda: model.undistort_rectify_map()),
+        ("once per camera", "cv2.initUndistortRectifyMap", lambda: cv2.initUndistortRectifyMap(
+            k.K, model.dist, None, k.K, (k.width, k.height), cv2.CV_32FC1)),
+        ("(not used)", "kornia undistort_points, every pixel, 5 steps", lambda: undistort_points(grid, Kt, dt)),
+        ("per frame", "cv2.remap RGB with the lens table", lambda: cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR)),
+        ("(not used)", "kornia undistort_image RGB", lambda: undistort_image(image_t, Kt[None].float(),
+                                                                           dt[None].float())),
+        ("(not used)", "kornia undistort, 300 keypoints", lambda: model.undistort(keypoints)),
+        ("per keyframe", "kornia table lookup, 300 keypoints", lambda: model.undistort_keypoints(keypoints)),
+        ("per keyframe", "cv2.undistortPoints, 300 keypoints", lambda: cv2.undistortPoints(
+            keypoints.reshape(-1, 1, 2), k.K, model.dist, P=k.K)),
+    ]
+    print(f"camera model split (torch {torch.__version__}, {torch.get_num_threads()} threads), best of 5:")
+    for when, label, fn in rows:
+        print(f"  {when:16s} {label:48s} {1000 * _best_of(fn):8.2f} ms", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=60, help="frames per fast variant (default 60)")
     parser.add_argument("--slow-frames", type=int, default=12, help="frames for the stock lit variant (d)")
     parser.add_argument("--save", help="write one frame of each variant as PNG into this folder")
+    parser.add_argument("--camera-model-only", action="store_true", help="print only the camera model's split")
     args = parser.parse_args()
+    if args.camera_model_only:
+        camera_model_split()
+        return
     playground = build_playground(0)
     T_body_camera = camera_mount_T_body_camera(45.0)
     bodies, _ = demo_flight_path(playground.layout, max(args.frames, 200))
@@ -190,6 +245,7 @@ def main() -> None:
           f"(a)/(d) = {results['d'] / a:.1f}x (target >= 10x) -> {'met' if results['d'] / a >= 10 else 'NOT met'}; "
           f"(a)/(f) = {results['f'] / a:.1f}x (target >= 3x) -> {'met' if results['f'] / a >= 3 else 'NOT met'}; "
           f"(a)/(e) = {results['e'] / a:.1f}x (our design beyond the cache fix)")
+    camera_model_split()
 
 
 if __name__ == "__main__":

@@ -158,24 +158,24 @@ class RgbdCamera:
 
     # -- distortion -------------------------------------------------------------------------------------
     def _plan_distortion(self):
-        """With lens distortion, render a slightly wider pinhole view and remap it into the distorted image."""
+        """With lens distortion, render a slightly wider pinhole view and remap it into the distorted image.
+
+        The table comes from the camera model (`skytwin.core.camera_model`, kornia), once per camera; each
+        frame only runs `cv2.remap`."""
         k = self.intrinsics
         if k.distortion_model == "none":
             return k, None
-        K = k.K
-        dist = np.array(k.distortion_coefficients, float)
-        grid = np.mgrid[0:k.height, 0:k.width].astype(np.float32)
-        pts = np.stack([grid[1].ravel(), grid[0].ravel()], -1).reshape(-1, 1, 2)
-        undistorted = cv2.undistortPoints(pts, K, dist, R=None, P=None,
-                                          criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-6))
-        xy = undistorted.reshape(k.height, k.width, 2)
+        from skytwin.core.camera_model import CameraModel
+
+        # each distorted pixel's ray as normalized pinhole coordinates (x/z, y/z)
+        nx, ny = CameraModel(k).distortion_map(np.eye(3))
         # choose a wider render so every distorted pixel's source ray lies inside it
-        need_x = max(np.abs(xy[..., 0].min()) * k.fx / k.cx, xy[..., 0].max() * k.fx / (k.width - k.cx))
-        need_y = max(np.abs(xy[..., 1].min()) * k.fy / k.cy, xy[..., 1].max() * k.fy / (k.height - k.cy))
+        need_x = max(np.abs(nx.min()) * k.fx / k.cx, nx.max() * k.fx / (k.width - k.cx))
+        need_y = max(np.abs(ny.min()) * k.fy / k.cy, ny.max() * k.fy / (k.height - k.cy))
         shrink = float(max(need_x, need_y, 1.0)) * 1.01
         render = Intrinsics(k.fx / shrink, k.fy / shrink, k.cx, k.cy, k.width, k.height)
-        map_x = (xy[..., 0] * render.fx + render.cx).astype(np.float32)
-        map_y = (xy[..., 1] * render.fy + render.cy).astype(np.float32)
+        map_x = (nx * np.float32(render.fx) + np.float32(render.cx)).astype(np.float32)
+        map_y = (ny * np.float32(render.fy) + np.float32(render.cy)).astype(np.float32)
         return render, (map_x, map_y)
 
     # -- the camera -----------------------------------------------------------------------------------------

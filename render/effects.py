@@ -105,7 +105,10 @@ class ColorPipeline:
         strength = self.params.vignetting_strength
         vignette = 1.0 - strength * (1.0 - falloff) / (1.0 - corner)
         self._vignette = cv2.merge([vignette.astype(np.float32)] * 3)
-        self._rows = (np.arange(h, dtype=np.float32) - h / 2.0)[:, None]
+        from skytwin.core.camera_model import CameraModel
+
+        # rolling shutter: each row's readout time, from the camera model once; per frame only the flow changes
+        self._readout_s = CameraModel(intrinsics).readout_time_map(self.params.line_readout_s)
         self._grid_x, self._grid_y = xx, yy
         self._noise = np.empty((h, w, 3), np.float32)
 
@@ -164,7 +167,7 @@ class ColorPipeline:
         if motion is None:
             return linear
         flow = self._centre_flow(motion, depth_m)
-        delay = self._rows * self.params.line_readout_s
+        delay = self._readout_s
         map_x = self._grid_x + np.float32(flow[0]) * delay
         map_y = self._grid_y + np.float32(flow[1]) * delay
         return cv2.remap(linear, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

@@ -33,6 +33,7 @@ import cv2
 import gtsam
 import numpy as np
 
+from skytwin.core.camera_model import CameraModel
 from skytwin.core.errors import VioError
 from skytwin.core.measurements import ImuSample, PoseEstimate
 from skytwin.vio.backend import Backend, KeyframeState, world_covariance
@@ -97,6 +98,7 @@ class Vio:
         self.landmarks = LandmarkMap()
         self.propagator = Propagator(preintegration_params(self.config.imu, self.config.gravity_m_s2))
         self.backend: Backend | None = None
+        self._camera: CameraModel | None = None  #: the camera model of the first frame (keypoint undistortion)
         self._imu_history: list[ImuSample] = []
         self._recent_imu: deque[ImuSample] = deque()  # the last zupt_window_s of samples, for the ZUPT test
         self._t_imu = -np.inf
@@ -193,6 +195,7 @@ class Vio:
         self.stats.time_s["decode"] += time.perf_counter() - t0
         if self.backend is None:
             self.backend = Backend(self.config, frame.intrinsics)
+            self._camera = CameraModel(frame.intrinsics)
         if not self.initialised:
             if len(self._imu_history) < self.config.init.min_imu_samples or self._imu_history[-1].t < t - 0.1:
                 self.stats.skip("frame_before_imu")
@@ -226,6 +229,13 @@ class Vio:
             self.frontend.redetect(gray)
             self.stats.time_s["orb"] += self.frontend.stats.time_orb_s - before
         return self.frontend.tracks
+
+    def _pinhole(self, tracks: TrackSet) -> TrackSet:
+        """The tracks at their ideal pinhole pixels (the camera model's undistortion; the same tracks when the
+        camera has no distortion): what the backend's pinhole factors and PnP take."""
+        if self._camera is None or not self._camera.distorted or len(tracks) == 0:
+            return tracks
+        return TrackSet(tracks.ids, self._camera.undistort_keypoints(tracks.uv).astype(np.float32))
 
     def _depth_at(self, depth_m: np.ndarray, uv: np.ndarray) -> np.ndarray:
         """Depth [m] at each (u, v) (nearest pixel), NaN where invalid or outside the trusted range."""
@@ -264,9 +274,10 @@ class Vio:
         self._kf_times[k] = t
         tracks = self._redetect(gray)
         t0 = time.perf_counter()
-        nav_guess = self._pnp_check(tracks, nav_guess)
+        nav_guess = self._pnp_check(self._pinhole(tracks), nav_guess)
         tracks = self.frontend.tracks
-        visual, new_points, stamps, observed = self._visual_factors(k, t, tracks, depth_m, nav_guess.pose())
+        visual, new_points, stamps, observed = self._visual_factors(k, t, self._pinhole(tracks), depth_m,
+                                                                    nav_guess.pose(), depth_uv=tracks.uv)
         self.stats.time_s["landmarks"] += time.perf_counter() - t0
         status = "ok" if visual.size() >= MIN_VISUAL_FACTORS else "imu_only"
         t0 = time.perf_counter()
@@ -386,9 +397,11 @@ class Vio:
             return gtsam.NavState(T_wc.compose(self._T_bc.inverse()), nav_guess.velocity())
         return nav_guess
 
-    def _visual_factors(self, k: int, t: float, tracks: TrackSet, depth_m: np.ndarray, body_pose: gtsam.Pose3):
+    def _visual_factors(self, k: int, t: float, tracks: TrackSet, depth_m: np.ndarray, body_pose: gtsam.Pose3,
+                        depth_uv: np.ndarray | None = None):
         """Visual factors of keyframe k: existing landmarks first (longest-lived first), then new ones
-        from depth, then new ones triangulated from parallax; at most `max_observations_per_keyframe`."""
+        from depth, then new ones triangulated from parallax; at most `max_observations_per_keyframe`.
+        `tracks` are at pinhole pixels; `depth_uv` where they sit in the (distorted) depth image."""
         o = self.config.backend
         be = self.backend
         lag = o.lag_s
@@ -398,7 +411,7 @@ class Vio:
         observed: list[tuple[int, np.ndarray]] = []
         if len(tracks) == 0:
             return graph, new_points, stamps, observed
-        depth = self._depth_at(depth_m, tracks.uv)
+        depth = self._depth_at(depth_m, tracks.uv if depth_uv is None else depth_uv)
         T_wc = be.camera_pose(body_pose)
         old, fresh_depth, fresh_mono = [], [], []
         for i, tid in enumerate(tracks.ids):

@@ -4,7 +4,8 @@ Per frame: KLT from the previous grey image (forward and backward; a track is ke
 within `fb_max_error_px`), then fundamental-matrix RANSAC between the two frames rejects outliers.
 `redetect` adds ORB keypoints (FAST + Harris ranking, OpenCV's ORB) in cells away from live tracks,
 best response per cell first, so the features spread over the image. Track ids are unique and
-increasing. Pixel coordinates are (u, v) of the undistorted image (our cameras have no distortion).
+increasing. Pixel coordinates are (u, v) of the camera image as it comes (distorted); the estimator maps
+them to ideal pinhole pixels through the camera model (`skytwin.core.camera_model`) before the backend.
 """
 
 from __future__ import annotations

@@ -167,6 +167,17 @@ def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
         if key in scenario:
             info[key] = scenario[key]
     info["faults"] = [[f.t_start_s, f.t_end_s, f.kind, f.axis, f.magnitude] for f in truth_reader.faults()]
+    calibration = truth_reader.calibration()
+    if calibration is not None and "cam0" in calibration:  # older data has no truth calibration
+        from skytwin.eval.reprojection import calibration_reprojection_px
+        from skytwin.io.sensor_yaml import read_yaml
+
+        cam0 = truth_reader.root / "mav0" / "cam0" / "sensor.yaml"
+        try:
+            info["calibration_reprojection"] = calibration_reprojection_px(read_yaml(cam0), calibration["cam0"],
+                                                                           str(cam0))
+        except (KeyError, TypeError, ValueError) as error:
+            raise EvalError(f"{truth_reader.root}/truth/calibration.yaml or {cam0}: malformed ({error})") from None
     info["nees_dof"] = NEES_DOF
     info["association_max_diff_s"] = MAX_DIFF_S
     return info

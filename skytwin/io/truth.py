@@ -35,8 +35,9 @@ class GroundTruth:
 
 
 class TruthReader:
-    """Reads `mav0/state_groundtruth_estimate0/`, `mav0/gps0/faults.csv`, `truth/params.yaml` and
-    `truth/scenario.yaml` of a dataset folder. Times are t = (ns − t0) / 1e9 (our datasets: t0 = 0)."""
+    """Reads `mav0/state_groundtruth_estimate0/`, `mav0/gps0/faults.csv`, `truth/params.yaml`,
+    `truth/scenario.yaml` and `truth/calibration.yaml` of a dataset folder. Times are t = (ns − t0) / 1e9
+    (our datasets: t0 = 0)."""
 
     def __init__(self, path: str | Path, t0_ns: int = 0) -> None:
         self.root = Path(path)
@@ -87,3 +88,8 @@ class TruthReader:
 
     def scenario(self) -> dict[str, Any]:
         return read_yaml(self.root / "truth" / "scenario.yaml")
+
+    def calibration(self) -> dict[str, Any] | None:
+        """truth/calibration.yaml (the rig's true calibration), or None where there is none (older data)."""
+        path = self.root / "truth" / "calibration.yaml"
+        return read_yaml(path) if path.is_file() else None
