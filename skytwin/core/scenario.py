@@ -116,6 +116,22 @@ class GpsFaultConfig(Window):
         return out
 
 
+class CameraFaultConfig(Window):
+    """An injected camera fault over [t_start_s, t_end_s) of true exposure time (evaluation truth, written to
+    `mav0/cam0/faults.csv`; the estimators are not told). `magnitude` ∈ (0, 1] is its strength:
+
+    - `blackout`: the image darkens to (1 − magnitude) of its brightness (a covered lens at 1);
+    - `overexposed` / `underexposed`: the exposure is off by a factor 1 + 7·magnitude (3 stops at 1), up
+      or down, with the sensor's clipping and quantisation;
+    - `featureless`: the scene's texture is washed out (blended towards a heavy blur: fog, a smeared lens).
+
+    Depth (the D435's IR stereo pair) is not affected.
+    """
+
+    kind: Literal["blackout", "overexposed", "underexposed", "featureless"]
+    magnitude: float = Field(1.0, gt=0.0, le=1.0)
+
+
 class GpsConfig(StrictModel):
     """GNSS receiver model (u-blox NEO-M8N class by default; see the module docstring)."""
 
@@ -382,6 +398,7 @@ class Scenario(StrictModel):
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     wind: WindConfig = Field(default_factory=WindConfig)
     calibration: CalibrationConfig = Field(default_factory=CalibrationConfig)
+    camera_faults: list[CameraFaultConfig] = Field(default_factory=list)
     #: `on`: the sensors' realism (optics, vibration, GPS quality) at its defaults; `off`: the older, idealised
     #: sensors. `calibration: perfect` with `sensor_realism: off` reproduces the older datasets byte for byte.
     sensor_realism: Literal["on", "off"] = "on"
@@ -424,6 +441,8 @@ class Scenario(StrictModel):
             data.pop("calibration")
         if self.sensor_realism == "off":
             data.pop("sensor_realism")
+        if not self.camera_faults:
+            data.pop("camera_faults")
         return data
 
     def rng(self, stream: str) -> np.random.Generator:
@@ -441,7 +460,7 @@ class Scenario(StrictModel):
 
 
 #: what a truth/scenario.yaml without these keys meant when it was written (before they existed)
-_TRUTH_ABSENT = {"calibration": "perfect", "sensor_realism": "off"}
+_TRUTH_ABSENT: dict[str, Any] = {"calibration": "perfect", "sensor_realism": "off", "camera_faults": []}
 #: top-level keys a truth/scenario.yaml may lack (`Scenario.truth_dump` leaves them out at their older values)
 TRUTH_OPTIONAL = tuple(_TRUTH_ABSENT)
 

@@ -167,6 +167,8 @@ def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
         if key in scenario:
             info[key] = scenario[key]
     info["faults"] = [[f.t_start_s, f.t_end_s, f.kind, f.axis, f.magnitude] for f in truth_reader.faults()]
+    if (truth_reader.root / "mav0" / "cam0" / "faults.csv").is_file():  # older data has none
+        info["camera_faults"] = [[f.t_start_s, f.t_end_s, f.kind, f.magnitude] for f in truth_reader.camera_faults()]
     calibration = truth_reader.calibration()
     if calibration is not None and "cam0" in calibration:  # older data has no truth calibration
         from skytwin.eval.reprojection import calibration_reprojection_px

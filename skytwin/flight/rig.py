@@ -12,7 +12,8 @@ streams on a `FlightDriver` (every sample lands on a physics step):
 
 The rig's calibration (`skytwin.flight.calibration`) is drawn per seed: the camera renders with the true
 intrinsics and mount, the IMU has the true scale factor and misalignment, and a frame carries the camera's
-stamp (its true time shifted by the camera–IMU offset, plus jitter) and the written intrinsics. Everything an
+stamp (its true time shifted by the camera–IMU offset, plus jitter) and the written intrinsics. The
+scenario's camera faults are applied to the frames exposed inside their windows. Everything an
 estimator is given (`dataset_meta`, `T_body_camera`, `written_imu_noise`) is the written calibration.
 """
 
@@ -146,6 +147,9 @@ class Rig:
         cal = self.calibration
         meta = DatasetMeta.from_scenario(self.scenario, self.written_imu_noise(), self.written_intrinsics,
                                          self.T_body_camera, truth_params=truth_params_dict(self.truth))
+        faults = tuple(self.scenario.camera_faults)
+        if self.camera is not None and (faults or not self.scenario.legacy):
+            meta = replace(meta, camera_faults=faults)
         if self.scenario.legacy:
             return meta
         truth = cal.truth_yaml(self.sensors.imu.kalibr_noise(), self.camera is not None)
@@ -236,7 +240,11 @@ class Rig:
             return
         t0 = time.perf_counter()
         future, stamp = self._pending.pop()
-        frame, _truth = future.result()
+        frame, truth = future.result()
+        if self.scenario.camera_faults:
+            from skytwin.render.faults import faulty_frame
+
+            frame = replace(frame, rgb=faulty_frame(frame.rgb, truth.t, self.scenario.camera_faults))
         if not self.calibration.perfect:  # what the camera says: its stamp, the written intrinsics
             frame = replace(frame, t=stamp, intrinsics=self.written_intrinsics)
         t1 = time.perf_counter()

@@ -14,7 +14,7 @@ import numpy as np
 
 from skytwin.core.config import validate
 from skytwin.core.errors import DatasetError
-from skytwin.core.scenario import GpsFaultConfig
+from skytwin.core.scenario import CameraFaultConfig, GpsFaultConfig
 from skytwin.io.csvio import iter_rows, parse_numeric_rows
 from skytwin.io.rowcheck import checked_rows
 from skytwin.io.sensor_yaml import read_yaml
@@ -35,7 +35,8 @@ class GroundTruth:
 
 
 class TruthReader:
-    """Reads `mav0/state_groundtruth_estimate0/`, `mav0/gps0/faults.csv`, `truth/params.yaml`,
+    """Reads `mav0/state_groundtruth_estimate0/`, `mav0/gps0/faults.csv`, `mav0/cam0/faults.csv`,
+    `truth/params.yaml`,
     `truth/scenario.yaml` and `truth/calibration.yaml` of a dataset folder. Times are t = (ns − t0) / 1e9
     (our datasets: t0 = 0)."""
 
@@ -81,6 +82,23 @@ class TruthReader:
             out.append(validate(GpsFaultConfig, data, f"{path}:{number}"))
         if duplicates:
             log.warning("%s: skipped %d rows (0 malformed, %d duplicates)", path, duplicates, duplicates)
+        return out
+
+    def camera_faults(self) -> list[CameraFaultConfig]:
+        """mav0/cam0/faults.csv (`#t_start [s],t_end [s],kind,magnitude`); [] if the file is absent."""
+        path = self.root / "mav0" / "cam0" / "faults.csv"
+        if not path.is_file():
+            return []
+        out = []
+        for number, parts in iter_rows(path):
+            if len(parts) != 4:
+                raise DatasetError(f"{path}:{number}: expected 4 columns t_start,t_end,kind,magnitude")
+            try:
+                data = {"t_start_s": float(parts[0]), "t_end_s": float(parts[1]), "kind": parts[2],
+                        "magnitude": float(parts[3])}
+            except ValueError as error:
+                raise DatasetError(f"{path}:{number}: {error}") from None
+            out.append(validate(CameraFaultConfig, data, f"{path}:{number}"))
         return out
 
     def params(self) -> dict[str, Any]:

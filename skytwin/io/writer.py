@@ -4,6 +4,7 @@
     OUT/mav0/depth0/{data.csv, sensor.yaml, data/<ns>.png}      16-bit depth, depth_scale 1000/m, 0 invalid
     OUT/mav0/imu0/{data.csv, sensor.yaml}                       Kalibr noise keys
     OUT/mav0/gps0/{data.csv, sensor.yaml, faults.csv}           origin, latency_s; faults = evaluation truth
+    OUT/mav0/cam0/faults.csv                                    camera faults (evaluation truth; not in older data)
     OUT/mav0/mag0, baro0, setpoint0, actuator0/{data.csv, sensor.yaml}
     OUT/mav0/state_groundtruth_estimate0/{data.csv, sensor.yaml} body pose in world ENU (truth)
     OUT/truth/params.yaml, OUT/truth/scenario.yaml             what the twin does not know (truth)
@@ -69,6 +70,7 @@ BARO_HEADER = "#timestamp [ns],pressure [Pa],temperature [degC]"
 SETPOINT_HEADER = "#timestamp [ns],p_x [m],p_y [m],p_z [m],v_x [m s^-1],v_y [m s^-1],v_z [m s^-1],yaw [rad]"
 ACTUATOR_HEADER = "#timestamp [ns],u1,u2,u3,u4"
 FAULTS_HEADER = "#t_start [s],t_end [s],kind,axis,magnitude"
+CAMERA_FAULTS_HEADER = "#t_start [s],t_end [s],kind,magnitude"
 WIND_HEADER = "#timestamp [ns],w_x [m s^-1],w_y [m s^-1],w_z [m s^-1]"
 
 
@@ -83,7 +85,7 @@ class DatasetMeta:
     With a calibration that is not perfect, `T_body_camera` is the written mount and `T_body_camera_true`
     the true one (the TUM ground truth is the true camera's pose); `camera_extra` / `imu_extra` add written
     keys to cam0+depth0 / imu0's sensor.yaml, `calibration_truth` is truth/calibration.yaml and `wind` asks
-    for truth/wind.csv.
+    for truth/wind.csv; `camera_faults` asks for mav0/cam0/faults.csv (evaluation truth).
     """
 
     origin: Origin
@@ -107,6 +109,8 @@ class DatasetMeta:
     imu_extra: dict[str, Any] = field(default_factory=dict)
     calibration_truth: dict[str, Any] | None = None
     wind: bool = False
+    #: `mav0/cam0/faults.csv` rows (CameraFaultConfig); None = no such file (the older data)
+    camera_faults: Sequence[Any] | None = None
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, imu_noise: dict[str, float], intrinsics: Intrinsics | None,
@@ -481,6 +485,9 @@ class DatasetWriter:
             }
             self._write_text("mav0/cam0/sensor.yaml", dump_yaml({
                 "sensor_type": "camera", "comment": "RGB, 8-bit PNG, optical frame", **camera}))
+            if m.camera_faults is not None:
+                self._write_text("mav0/cam0/faults.csv", CAMERA_FAULTS_HEADER + "\n" + "".join(
+                    f"{fmt(f.t_start_s)},{fmt(f.t_end_s)},{f.kind},{fmt(f.magnitude)}\n" for f in m.camera_faults))
             self._write_text("mav0/depth0/sensor.yaml", dump_yaml({
                 "sensor_type": "depth", "comment": "16-bit PNG aligned to cam0; value / depth_scale = metres; "
                 "0 = invalid", **camera, "depth_scale": DEPTH_SCALE, "max_range_m": float(m.depth_max_m)}))

@@ -73,6 +73,7 @@ def test_cli_outputs_byte_identical_without_truth(sequence, tmp_path):
     shutil.rmtree(copy / "mav0" / "state_groundtruth_estimate0")
     shutil.rmtree(copy / "truth")
     (copy / "mav0" / "gps0" / "faults.csv").unlink(missing_ok=True)
+    (copy / "mav0" / "cam0" / "faults.csv").unlink(missing_ok=True)
     (copy / "tum" / "groundtruth.txt").unlink(missing_ok=True)
     a, b = tmp_path / "a.txt", tmp_path / "b.txt"
     r1 = _run_cli(sequence, a, "--smoothed-out", str(tmp_path / "a_smoothed.txt"))
