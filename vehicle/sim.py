@@ -152,6 +152,7 @@ class QuadrotorSim:
             quat_wxyz=d.qpos[3:7].copy(),
             angular_velocity_body=d.qvel[3:6].copy(),
             acceleration_world=d.qacc[:3].copy(),
+            rotor_speed_rev_s=self.params.rotor.max_speed_rev_s * np.sqrt(np.clip(d.act, 0.0, 1.0)),
         )
 
     def control_state(self) -> ControlState:

@@ -191,10 +191,14 @@ class BodyState:
     quat_wxyz: np.ndarray
     angular_velocity_body: np.ndarray
     acceleration_world: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: each rotor's speed [rev/s] (1 FR, 2 BL, 3 FL, 4 BR), for the IMU's vibration; None where unknown
+    rotor_speed_rev_s: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in ("position_world", "velocity_world", "quat_wxyz", "angular_velocity_body", "acceleration_world"):
             object.__setattr__(self, name, _frozen_array(getattr(self, name)))
+        if self.rotor_speed_rev_s is not None:
+            object.__setattr__(self, "rotor_speed_rev_s", _frozen_array(self.rotor_speed_rev_s))
 
 
 @dataclass(frozen=True)

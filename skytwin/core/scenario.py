@@ -239,6 +239,8 @@ class CalibrationConfig(StrictModel):
     gyroscope_random_walk: float = Field(4.0e-6, gt=0.0)  # rad/s²/√Hz (written)
     accelerometer_noise_density: float = Field(3.92e-3, gt=0.0)  # m/s²/√Hz, datasheet (written)
     accelerometer_random_walk: float = Field(4.0e-5, gt=0.0)  # m/s³/√Hz (written)
+    #: 1-σ of written − true Brown–Conrady coefficients k1 k2 p1 p2 k3 (with the lens distortion on)
+    distortion_sigma: tuple[float, float, float, float, float] = (0.003, 0.006, 0.0003, 0.0003, 0.006)
     true_intrinsics: tuple[float, float, float, float] | None = None  # [fx, fy, cx, cy] px
     true_R_body_camera: tuple[Vec3, Vec3, Vec3] | None = None  # 3×3 rotation, optical → body FLU
     true_translation_body_m: Vec3 | None = None

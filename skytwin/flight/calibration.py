@@ -41,6 +41,12 @@ class RigCalibration:
     timeshift_written_s: float
     jitter_s: float
     imu_noise_written: dict[str, float] | None  #: the datasheet figures (None: the generator's, when perfect)
+    distortion_error: tuple[float, ...] = (0.0,) * 5  #: written − true Brown–Conrady coefficients k1 k2 p1 p2 k3
+    line_delay_s: float | None = None  #: rolling shutter: one row's readout delay [s] (None: global shutter)
+
+    def written_distortion(self, true_coefficients) -> tuple[float, ...]:
+        """The coefficients a calibration tool reports for a lens whose truth is `true_coefficients`."""
+        return tuple(float(c + e) for c, e in zip(true_coefficients, self.distortion_error, strict=False))
 
     def stamp_rng(self, scenario: Scenario) -> np.random.Generator:
         """The per-frame jitter's own stream."""
@@ -57,18 +63,19 @@ class RigCalibration:
         """The IMU's scale factor and misalignment under their sensor.yaml keys."""
         return {key: [float(v) for v in getattr(imu, field)] for field, key in IMU_CAL_KEYS.items()}
 
-    def truth_yaml(self, imu_noise_true: dict[str, float], camera: bool) -> dict:
-        """truth/calibration.yaml: the true values under the sensor.yaml keys."""
+    def truth_yaml(self, imu_noise_true: dict[str, float], camera, shutter: dict | None = None) -> dict:
+        """truth/calibration.yaml: the true values under the sensor.yaml keys (`camera`: the true camera's
+        intrinsics, with its distortion, or None; `shutter`: its shutter keys)."""
         out: dict = {"comment": "the rig's true calibration (evaluation only); sensor.yaml holds what a calibration "
                                 "tool reported. timeshift_cam_imu: t_imu = t_cam + shift [s]"}
-        if camera:
-            k = self.intrinsics_true
+        if camera is not None:
+            k = camera
             out["cam0"] = {"intrinsics": k.as_list(), "distortion_model": k.distortion_model,
                            "distortion_coefficients": [float(c) for c in k.distortion_coefficients]
                            or [0.0, 0.0, 0.0, 0.0],
                            "T_BS": _transform(self.T_body_camera_true),
                            "timeshift_cam_imu": float(self.timeshift_true_s),
-                           "timestamp_jitter_s": float(self.jitter_s)}
+                           "timestamp_jitter_s": float(self.jitter_s), **(shutter or {})}
         out["imu0"] = {**{k: float(v) for k, v in imu_noise_true.items()}, **self.imu_keys(self.imu_true)}
         return out
 
@@ -95,6 +102,7 @@ def draw_calibration(scenario: Scenario, intrinsics: Intrinsics, T_body_camera: 
     d_mis = rng.normal(0.0, np.radians(c.imu_misalignment_sigma_deg), 6)
     offset = float(rng.uniform(*c.time_offset_s))
     d_shift = float(rng.normal(0.0, c.timeshift_estimate_sigma_s))
+    d_dist = tuple(float(v) for v in rng.normal(0.0, 1.0, 5) * np.asarray(c.distortion_sigma))
 
     k = intrinsics
     if c.true_intrinsics is not None:
@@ -124,4 +132,4 @@ def draw_calibration(scenario: Scenario, intrinsics: Intrinsics, T_body_camera: 
              "accelerometer_noise_density": c.accelerometer_noise_density,
              "accelerometer_random_walk": c.accelerometer_random_walk}
     return RigCalibration(False, k_true, k, T_true, np.array(T_body_camera, float), imu_true, imu,
-                          float(shift_true), float(shift_written), float(c.timestamp_jitter_s), noise)
+                          float(shift_true), float(shift_written), float(c.timestamp_jitter_s), noise, d_dist)

@@ -34,6 +34,13 @@ from skytwin.flight.sinks import Sink
 #: playground boxes that hide GPS satellites (the rest are too small to matter)
 GPS_BLOCKING_KINDS = ("building", "stand")
 STAGES = ("sensors", "render", "effects", "write_wait")  #: main-thread wall time the rig accounts [s]
+#: the camera effects `sensor_realism: on` adds to the renderer's default set
+REALISM_EFFECTS = ("rolling_shutter", "distortion")
+#: a RealSense D435's colour sensor (OV2740) reads a 640×480 frame out in about 20–30 ms
+ROLLING_SHUTTER_READOUT_S = 0.025
+#: `sensor_realism: on`'s rate random walk (gyro rad/s²/√Hz, accel m/s³/√Hz): 2.5 % of the default bias
+#: instability per √s, so the Allan deviation turns up past its floor after about 2000 s, as MEMS parts do
+RATE_RANDOM_WALK = (5.6e-7, 8.8e-6)
 
 
 @dataclass(frozen=True)
@@ -112,6 +119,11 @@ class Rig:
         trajectory = build_trajectory(scenario.trajectory, scenario.duration_s)
         sky = gps_footprints(playground.layout) if scene and scenario.scene.gps_blocking else None
         calibration = draw_calibration(scenario, camera_intrinsics(scenario), camera_mount(scenario))
+        if scenario.sensor_realism == "on":  # real MEMS: a rate random walk under the bias instability
+            imu = calibration.imu_true
+            calibration = replace(calibration, imu_true=imu.model_copy(update={
+                "gyro_random_walk": float(np.hypot(imu.gyro_random_walk, RATE_RANDOM_WALK[0])),
+                "accel_random_walk": float(np.hypot(imu.accel_random_walk, RATE_RANDOM_WALK[1]))}))
         rig = cls(scenario, truth, sim, trajectory,
                   SensorSuite.from_scenario(scenario, sky=sky, imu_config=calibration.imu_true),
                   calibration.T_body_camera_written, calibration, playground if scene else None)
@@ -122,12 +134,23 @@ class Rig:
 
     def _make_camera(self, effect_params):
         from skytwin.render.camera import RgbdCamera
+        from skytwin.render.effects import DEFAULT_EFFECTS, EffectParams
 
         s = self.scenario
-        effects = "default" if s.camera.effects is None else s.camera.effects
+        if s.camera.effects is not None:
+            effects = s.camera.effects
+        elif s.sensor_realism == "on":  # a D435's colour sensor: rolling shutter, a real lens
+            effects = [*DEFAULT_EFFECTS, *REALISM_EFFECTS]
+        else:
+            effects = "default"
+        if s.sensor_realism == "on":
+            effect_params = replace(effect_params or EffectParams(),
+                                    line_readout_s=ROLLING_SHUTTER_READOUT_S / s.camera.resolution[1])
         rgbd = RgbdCamera(self.calibration.intrinsics_true, effects=effects, seed=int(s.rng("cam0").integers(2**31)),
                           playground=self.playground, effect_params=effect_params)
         rgbd.render_raw = _timed(rgbd.render_raw, self.stages, "render")  # splits GL from the effects
+        if "rolling_shutter" in rgbd.effects:
+            self.calibration = replace(self.calibration, line_delay_s=float(rgbd.effect_params.line_readout_s))
         return rgbd
 
     # -- what the rig's parts are --------------------------------------------------------------------------
@@ -152,10 +175,18 @@ class Rig:
             meta = replace(meta, camera_faults=faults)
         if self.scenario.legacy:
             return meta
-        truth = cal.truth_yaml(self.sensors.imu.kalibr_noise(), self.camera is not None)
+        shutter = self._shutter_keys()
+        truth = cal.truth_yaml(self.sensors.imu.kalibr_noise(), self.camera.intrinsics if self.camera else None,
+                               shutter)
         return replace(meta, T_body_camera_true=cal.T_body_camera_true, calibration_truth=truth, wind=True,
-                       camera_extra={"timeshift_cam_imu": float(cal.timeshift_written_s)},
+                       camera_extra={"timeshift_cam_imu": float(cal.timeshift_written_s), **shutter},
                        imu_extra=cal.imu_keys(cal.imu_written))
+
+    def _shutter_keys(self) -> dict:
+        """cam0's `shutter` (and `line_delay_s`, the readout delay of one row, the middle row at the stamp)."""
+        if self.calibration.line_delay_s is None:
+            return {"shutter": "global"}
+        return {"shutter": "rolling", "line_delay_s": float(self.calibration.line_delay_s)}
 
     @property
     def written_intrinsics(self):
@@ -163,7 +194,9 @@ class Rig:
         if self.camera is None:
             return None
         k, w = self.camera.intrinsics, self.calibration.intrinsics_written
-        return replace(k, fx=w.fx, fy=w.fy, cx=w.cx, cy=w.cy)
+        coefficients = (self.calibration.written_distortion(k.distortion_coefficients)
+                        if k.distortion_model != "none" else k.distortion_coefficients)
+        return replace(k, fx=w.fx, fy=w.fy, cx=w.cx, cy=w.cy, distortion_coefficients=coefficients)
 
     def written_imu_noise(self) -> dict[str, float]:
         """The IMU noise figures an estimator is told: the datasheet's (the generator's with `perfect`)."""

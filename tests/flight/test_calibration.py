@@ -139,3 +139,29 @@ def test_older_data_has_no_new_truth_files(tmp_path):
     assert "timeshift_cam_imu" not in (out / "mav0/cam0/sensor.yaml").read_text() if (out / "mav0/cam0").exists() \
         else True
     assert "scale_factor" not in (out / "mav0/imu0/sensor.yaml").read_text()
+
+
+def test_realism_puts_a_rolling_shutter_and_a_real_lens_on_the_camera():
+    from skytwin.flight.rig import Rig
+
+    data = load_scenario("hover").model_dump()
+    rig = Rig.build(validate(Scenario, data, "test"), camera=True)
+    try:
+        assert {"rolling_shutter", "distortion"} <= set(rig.camera.effects)
+        assert rig.camera.effect_params.line_readout_s * 480 == pytest.approx(0.025)
+        meta = rig.dataset_meta()
+        assert meta.camera_extra["shutter"] == "rolling"
+        assert meta.camera_extra["line_delay_s"] * 480 == pytest.approx(0.025)
+        true_k, written_k = rig.camera.intrinsics, meta.intrinsics
+        assert true_k.distortion_model == written_k.distortion_model == "radtan"
+        assert written_k.distortion_coefficients != pytest.approx(true_k.distortion_coefficients, abs=1e-5)
+        assert meta.calibration_truth["cam0"]["distortion_coefficients"] == list(true_k.distortion_coefficients)
+    finally:
+        rig.close()
+    data.update(sensor_realism="off", calibration="perfect")
+    legacy = Rig.build(validate(Scenario, data, "test"), camera=True)
+    try:
+        assert "rolling_shutter" not in legacy.camera.effects and legacy.camera.intrinsics.distortion_model == "none"
+        assert legacy.dataset_meta().camera_extra == {}
+    finally:
+        legacy.close()

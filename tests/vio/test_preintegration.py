@@ -16,13 +16,15 @@ from skytwin.vio.propagation import Propagator, preintegration_params
 @pytest.fixture(scope="module")
 def clean_imu_flight(tmp_path_factory):
     """The `aggressive` flight (large rates), 400 Hz IMU with every error term off, no camera, 20 s."""
-    from skytwin.core.scenario import load_scenario
+    from skytwin.core.scenario import CalibrationConfig, load_scenario
     from skytwin.flight.generate import generate
 
     scenario = load_scenario("aggressive")
     imu = scenario.imu.model_copy(update=dict(rate_hz=400, gyro_noise_density=0.0, gyro_bias_instability=0.0,
                                               accel_noise_density=0.0, accel_bias_instability=0.0))
-    scenario = scenario.model_copy(update={"imu": imu})
+    # a clean IMU: no calibration error, no vibration or rate random walk either
+    scenario = scenario.model_copy(update={"imu": imu, "calibration": CalibrationConfig(perfect=True),
+                                           "sensor_realism": "off"})
     out = tmp_path_factory.mktemp("imu") / "clean"
     generate(scenario, out, duration_s=20.0, seed=11, progress=False, camera=False)
     return out

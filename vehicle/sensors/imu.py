@@ -27,6 +27,7 @@ from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 from skytwin.core.measurements import BodyState, ImuSample
 from skytwin.core.scenario import ImuConfig
 from skytwin.vehicle.sensors.processes import gauss_markov, gm_phi, gm_sigma_for_bias_instability, white_sigma
+from skytwin.vehicle.sensors.vibration import RotorVibration
 
 #: Standard gravity [m/s²] (ISO 80000-3 / CGPM 1901).
 STANDARD_GRAVITY = STANDARD_GRAVITY_M_S2
@@ -64,8 +65,11 @@ class ImuModel:
         noise: False switches every random term off (truth-only output, for signature tests).
     """
 
-    def __init__(self, config: ImuConfig, rng: np.random.Generator, noise: bool = True) -> None:
+    def __init__(self, config: ImuConfig, rng: np.random.Generator, noise: bool = True,
+                 vibration: RotorVibration | None = None) -> None:
         self.config = config
+        #: rotor vibration added to the truth (before scale and misalignment), from the states' rotor speeds
+        self.vibration = vibration
         self.rate_hz = float(config.rate_hz)
         self.dt = 1.0 / self.rate_hz
         self._rng = rng
@@ -111,23 +115,28 @@ class ImuModel:
 
     def measure(self, state: BodyState) -> ImuSample:
         """One sample from one truth state."""
+        rotors = None if state.rotor_speed_rev_s is None else state.rotor_speed_rev_s[None, :]
         batch = self.measure_batch(
             np.array([state.t]), state.acceleration_world[None, :], state.quat_wxyz[None, :],
-            state.angular_velocity_body[None, :],
+            state.angular_velocity_body[None, :], rotors,
         )
         return ImuSample(float(state.t), batch.gyro_rad_s[0], batch.accel_m_s2[0])
 
     def measure_states(self, states: Sequence[BodyState]) -> ImuBatch:
         """A batch from a sequence of truth states."""
+        rotors = None
+        if self.vibration is not None and all(s.rotor_speed_rev_s is not None for s in states):
+            rotors = np.array([s.rotor_speed_rev_s for s in states])
         return self.measure_batch(
             np.array([s.t for s in states]), np.array([s.acceleration_world for s in states]),
-            np.array([s.quat_wxyz for s in states]), np.array([s.angular_velocity_body for s in states]),
+            np.array([s.quat_wxyz for s in states]), np.array([s.angular_velocity_body for s in states]), rotors,
         )
 
     def measure_batch(self, t: np.ndarray, acceleration_world: np.ndarray, quat_wxyz: np.ndarray,
-                      angular_velocity_body: np.ndarray) -> ImuBatch:
+                      angular_velocity_body: np.ndarray, rotor_speed_rev_s: np.ndarray | None = None) -> ImuBatch:
         """N samples from truth arrays: t (N) [s], acceleration (N×3, ENU), attitude (N×4 wxyz, body→world),
-        angular velocity (N×3, body FLU). Samples are assumed evenly spaced at `rate_hz`."""
+        angular velocity (N×3, body FLU), and the rotor speeds (N×4 [rev/s], for the vibration; None: none).
+        Samples are assumed evenly spaced at `rate_hz`."""
         t = np.asarray(t, dtype=float)
         n = t.shape[0]
         for name, value in (("acceleration_world", acceleration_world), ("quat_wxyz", quat_wxyz),
@@ -138,6 +147,9 @@ class ImuModel:
                 raise SensorError(str(error)) from None
         f_true = specific_force_body(quat_wxyz, acceleration_world)
         w_true = np.atleast_2d(np.asarray(angular_velocity_body, dtype=float))
+        if self.vibration is not None and rotor_speed_rev_s is not None and self._noise:
+            shake = self.vibration.sample(t, rotor_speed_rev_s)
+            w_true, f_true = w_true + shake[:, :3], f_true + shake[:, 3:]
         gyro = w_true @ self._gain_gyro.T
         accel = f_true @ self._gain_accel.T
         if self._noise:

@@ -11,6 +11,7 @@ from skytwin.vehicle.sensors.gps import GpsModel
 from skytwin.vehicle.sensors.imu import ImuModel
 from skytwin.vehicle.sensors.mag import MagModel
 from skytwin.vehicle.sensors.sky import BuildingFootprint, SkyMask
+from skytwin.vehicle.sensors.vibration import RotorVibration
 
 
 @dataclass
@@ -27,7 +28,9 @@ class SensorSuite:
                       noise: bool = True, imu_config: ImuConfig | None = None) -> SensorSuite:
         """`imu_config` replaces the scenario's IMU section (the rig's true calibration of it)."""
         return cls(
-            imu=ImuModel(imu_config or scenario.imu, scenario.rng("imu0"), noise=noise),
+            imu=ImuModel(imu_config or scenario.imu, scenario.rng("imu0"), noise=noise,
+                         vibration=RotorVibration(scenario.rng("imu0.vibration"))
+                         if scenario.sensor_realism == "on" else None),
             gps=GpsModel(scenario.gps, scenario.origin, scenario.rng("gps0"), sky=sky, noise=noise),
             mag=MagModel(scenario.mag, scenario.rng("mag0"), noise=noise),
             baro=BaroModel(scenario.baro, scenario.origin.altitude, scenario.rng("baro0"), noise=noise),
