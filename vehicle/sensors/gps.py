@@ -9,6 +9,15 @@ constellation seen in open sky. So in open sky the per-axis 1-σ is exactly `hor
 buildings, where walls hide satellites, HDOP, the error and the reported eph grow together.
 Reported eph/epv are these 1-σ per-axis values; faults are added on top and NOT reflected in them.
 
+With `quality` (a `GpsQuality`, `sensor_realism: on`), the sky is no longer normalised away and the
+receiver no longer knows its own error:
+- the dilution is relative to the open-sky HDOP/VDOP at t = 0, so the error and eph move with the
+  constellation's geometry even in open sky;
+- a multipath factor exp(σ_m·g_m), with g_m a unit Gauss–Markov (τ_m), scales the true error;
+- the reported eph/epv is the true 1-σ times exp(σ_e·g_e + σ_e²) (a second Gauss–Markov, τ_e). That is an
+  estimate off by about ±σ_e, biased so that E[σ²/eph²] = 1: the fixes stay consistent with their eph on
+  average (NEES ≈ 3), but not fix by fix.
+
 Satellites: ≥ `min_sats_3d` visible → 3-D fix (fix_type 3); exactly 3 → 2-D fix (fix_type 2, vertical
 error ×3); fewer → no fix. Outages → no fix. `fix()` returns None when there is no fix.
 Random numbers: 6 normals per call (3 white, 3 GM), drawn even without a fix, so outages and
@@ -37,6 +46,35 @@ from skytwin.vehicle.sensors.sky import (
 FIX_NONE, FIX_2D, FIX_3D = 0, 2, 3  # MAVLink GPS_FIX_TYPE
 
 
+class GpsQuality:
+    """Multipath and the receiver's imperfect error estimate (module docstring), from its own Generator.
+
+    Defaults: multipath σ_m 0.25 with τ_m 30 s (a few-metre reflection environment changes over tens of
+    seconds at walking-to-drone speeds); eph estimation error σ_e 0.2 with τ_e 10 s (u-blox's hAcc is a
+    filter output that tracks the error only loosely).
+    """
+
+    def __init__(self, rng: np.random.Generator, multipath_sigma: float = 0.25, multipath_tau_s: float = 30.0,
+                 estimate_sigma: float = 0.2, estimate_tau_s: float = 10.0) -> None:
+        self._rng = rng
+        self.sigma = np.array([multipath_sigma, estimate_sigma])
+        self.tau_s = np.array([multipath_tau_s, estimate_tau_s])
+        self._g = rng.standard_normal(2)  # stationary start
+        self._t_last: float | None = None
+        self.reference_dop: tuple[float, float] | None = None  #: open-sky (HDOP, VDOP) at the first fix
+
+    def step(self, t: float) -> tuple[float, float]:
+        """(true-error factor, reported/true factor) at t; two normals per call."""
+        draws = self._rng.standard_normal(2)
+        dt = 0.0 if self._t_last is None else max(0.0, t - self._t_last)
+        self._t_last = t
+        phi = np.exp(-dt / self.tau_s)
+        self._g = phi * self._g + np.sqrt(1.0 - phi * phi) * draws
+        multipath = float(np.exp(self.sigma[0] * self._g[0]))
+        estimate = float(np.exp(self.sigma[1] * self._g[1] + self.sigma[1] ** 2))
+        return multipath, estimate
+
+
 class GpsModel:
     """A seeded GNSS receiver around the scenario's geodetic origin.
 
@@ -49,8 +87,10 @@ class GpsModel:
     """
 
     def __init__(self, config: GpsConfig, origin: Origin, rng: np.random.Generator,
-                 sky: SkyMask | Sequence[BuildingFootprint] | None = None, noise: bool = True) -> None:
+                 sky: SkyMask | Sequence[BuildingFootprint] | None = None, noise: bool = True,
+                 quality: GpsQuality | None = None) -> None:
         self.config = config
+        self.quality = quality
         self.origin = origin
         self._rng = rng
         self._noise = noise
@@ -114,15 +154,22 @@ class GpsModel:
         self._gm = phi * self._gm + np.sqrt(1.0 - phi * phi) * draws[3:]
         unit = np.sqrt(c.white_fraction) * draws[:3] + np.sqrt(1.0 - c.white_fraction) * self._gm
         n, hdop, vdop, hdop0, vdop0 = self.sky_state(t, p)
+        multipath, estimate = 1.0, 1.0
+        if self.quality is not None:  # stepped even without a fix, like the error above
+            if self.quality.reference_dop is None:
+                self.quality.reference_dop = (hdop0, vdop0)
+            hdop0, vdop0 = self.quality.reference_dop
+            multipath, estimate = self.quality.step(t)
         if self.in_outage(t) or n < 3:
             self.last_error_enu = np.full(3, np.nan)
             return None
         fix_type = FIX_3D if n >= c.min_sats_3d else FIX_2D
         kh = hdop / hdop0
         kv = vdop / vdop0 if fix_type == FIX_3D else 3.0 * kh
-        eph = c.horizontal_sigma_m * kh
-        epv = c.vertical_sigma_m * kv
+        eph = c.horizontal_sigma_m * kh * multipath
+        epv = c.vertical_sigma_m * kv * multipath
         error = unit * np.array([eph, eph, epv]) if self._noise else np.zeros(3)
+        eph, epv = eph * estimate, epv * estimate  # what the receiver reports
         self.last_error_enu = error
         measured = p + error + self.fault_offset(t)
         lat, lon, alt = pymap3d.enu2geodetic(

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from skytwin.core.scenario import ImuConfig, Scenario
 from skytwin.vehicle.sensors.baro import BaroModel
-from skytwin.vehicle.sensors.gps import GpsModel
+from skytwin.vehicle.sensors.gps import GpsModel, GpsQuality
 from skytwin.vehicle.sensors.imu import ImuModel
 from skytwin.vehicle.sensors.mag import MagModel
 from skytwin.vehicle.sensors.sky import BuildingFootprint, SkyMask
@@ -31,7 +31,8 @@ class SensorSuite:
             imu=ImuModel(imu_config or scenario.imu, scenario.rng("imu0"), noise=noise,
                          vibration=RotorVibration(scenario.rng("imu0.vibration"))
                          if scenario.sensor_realism == "on" else None),
-            gps=GpsModel(scenario.gps, scenario.origin, scenario.rng("gps0"), sky=sky, noise=noise),
+            gps=GpsModel(scenario.gps, scenario.origin, scenario.rng("gps0"), sky=sky, noise=noise,
+                         quality=GpsQuality(scenario.rng("gps0.quality")) if scenario.sensor_realism == "on" else None),
             mag=MagModel(scenario.mag, scenario.rng("mag0"), noise=noise),
             baro=BaroModel(scenario.baro, scenario.origin.altitude, scenario.rng("baro0"), noise=noise),
         )
