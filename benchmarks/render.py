@@ -4,7 +4,10 @@ All variants render the same playground along the same flight path at 640×480 (
 run, on the same GL backend. One line per variant with its fps and ms/frame, then the ratios the targets
 name. Reproduce with:  .venv/bin/python benchmarks/render.py [--frames N]
 
-(a) ours, default effects, pipelined (`render_async`: GL frame k+1 while effects of frame k run)
+(a) ours, the dataset's default effects (`sensor_realism: on`: the renderer's default set plus a 25-ms
+    rolling shutter and the Brown–Conrady lens), pipelined (`render_async`: GL frame k+1 while effects of
+    frame k run)
+(a0) ours, the renderer's default set only (the older datasets), pipelined
 (a1) the same, synchronous `render` (one frame's latency)
 (b) ours, all effects (pipelined)   (c) ours, raw RGB-D (no effects, no depth noise)
 (d) stock pyrender, default lit shading (PBR, one directional light), on the exported .glb
@@ -211,9 +214,15 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores; GL backend {BACKEND}; 640x480 colour + depth; "
           f"{playground.triangle_count} triangles; {len(poses)} poses along the demo path")
     results: dict[str, float] = {}
-    for key, label, effects in (("a", "ours, default effects, pipelined", "default"),
-                                ("b", "ours, all effects, pipelined", "all")):
-        with RgbdCamera(effects=effects, seed=0, playground=playground) as camera:
+    from skytwin.flight.rig import REALISM_EFFECTS, ROLLING_SHUTTER_READOUT_S
+    from skytwin.render.effects import DEFAULT_EFFECTS, EffectParams
+
+    realism = EffectParams(line_readout_s=ROLLING_SHUTTER_READOUT_S / K.height)
+    for key, label, effects, params in (
+            ("a", "ours, dataset defaults, pipelined", [*DEFAULT_EFFECTS, *REALISM_EFFECTS], realism),
+            ("a0", "ours, renderer defaults, pipelined", "default", None),
+            ("b", "ours, all effects, pipelined", "all", realism)):
+        with RgbdCamera(effects=effects, seed=0, playground=playground, effect_params=params) as camera:
             wall, cpu = time_pipelined(camera, poses, MOTION)
         results[key] = wall
         print(f"({key}) {label:34s} {1 / wall:7.1f} fps  {1000 * wall:7.1f} ms/frame  "

@@ -46,13 +46,18 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | None) -> Path:
-    out = data_dir / (f"{scenario}_s{seed}" + ("" if duration is None else f"_{duration:g}"))
+def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | None, rig: str = "realistic") -> Path:
+    """The dataset of `scenario` at `seed`; `rig` `idealised` = `calibration: perfect` + `sensor_realism: off`."""
+    out = data_dir / (f"{scenario}_s{seed}" + ("" if duration is None else f"_{duration:g}") + f"_{rig}")
     if not (out / "mav0" / "cam0" / "data.csv").is_file():
+        from skytwin.core.scenario import CalibrationConfig, load_scenario
         from skytwin.flight.generate import generate
 
+        s = load_scenario(scenario)
+        if rig == "idealised":
+            s = s.model_copy(update={"calibration": CalibrationConfig(perfect=True), "sensor_realism": "off"})
         log.info("generating %s", out)
-        generate(scenario, out, duration_s=duration, seed=seed, progress=False, force=out.exists())
+        generate(s, out, duration_s=duration, seed=seed, progress=False, force=out.exists())
     return out
 
 
@@ -219,6 +224,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, help="truncate the scenarios [s] (default: full length)")
     parser.add_argument("--data-dir", type=Path, default=Path("/tmp/skytwin-bench-vio"))
     parser.add_argument("--no-baseline", action="store_true", help="skip cv2.Odometry")
+    parser.add_argument("--rig", choices=("realistic", "idealised"), default="realistic",
+                        help="the default rig (calibration errors, optics, vibration) or the older idealised one")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     parser.add_argument("--stream-sim-s", type=float, default=0.0,
                         help="also fly this long in the simulator, streaming into the VIO from memory (RSS check)")
@@ -229,11 +236,12 @@ def main() -> None:
     results = []
     for scenario in args.scenarios:
         for seed in args.seeds:
-            dataset = ensure_dataset(args.data_dir, scenario, seed, args.duration)
+            dataset = ensure_dataset(args.data_dir, scenario, seed, args.duration, args.rig)
             log.info("VIO on %s", dataset)
             run = run_vio(dataset)
             est = run["estimates"]
-            r = {"scenario": scenario, "seed": seed, "duration_s": run["duration"], "frames": run["frames"],
+            r = {"scenario": scenario, "seed": seed, "rig": args.rig, "duration_s": run["duration"],
+                 "frames": run["frames"],
                  "keyframes": len(est), "status": dict(run["stats"].status_counts),
                  "reinits": run["stats"].reinits, "skipped": dict(run["stats"].skipped)}
             r["vio"] = score(dataset, np.array([e.t for e in est]), np.array([e.position_world for e in est]),

@@ -20,12 +20,22 @@ SEQUENCE_S = 14.0
 
 @pytest.fixture(scope="session")
 def sequence(tmp_path_factory) -> Path:
-    """A 14 s `default` flight (seed 7) with camera, written by `skytwin.flight.generate`."""
+    """A 14 s `default` flight (seed 7) with camera on the idealised rig, written by `skytwin.flight.generate`."""
     from skytwin.flight.generate import generate
 
     out = tmp_path_factory.mktemp("vio") / "default_s7"
-    generate("default", out, duration_s=SEQUENCE_S, seed=SEQUENCE_SEED, progress=False)
+    generate(idealised("default"), out, duration_s=SEQUENCE_S, seed=SEQUENCE_SEED, progress=False)
     return out
+
+
+def idealised(name: str):
+    """The shipped scenario on the idealised rig (`calibration: perfect`, `sensor_realism: off`): the data the
+    VIO's stated bounds were set on. The realistic default rig makes today's VIO worse, on purpose; its
+    figures are in BENCHMARKS.md and `test_vio_sequence.py::test_runs_on_the_realistic_rig`."""
+    from skytwin.core.scenario import CalibrationConfig, load_scenario
+
+    return load_scenario(name).model_copy(update={"calibration": CalibrationConfig(perfect=True),
+                                                  "sensor_realism": "off"})
 
 
 @pytest.fixture(scope="session")

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from skytwin.io.trajectory import read_covariance_csv, read_tum
 from skytwin.io.truth import TruthReader
@@ -30,6 +31,21 @@ def test_tracks_truth(sequence, sequence_run, ate):
     # keyframes at 4-7 Hz, covering the run to its last frame
     assert 4.0 <= len(est) / (t[-1] - t[0]) <= 7.0
     assert abs(t[-1] - (run.duration_s)) < 0.06
+
+
+@pytest.mark.heavy
+def test_runs_on_the_realistic_rig(tmp_path, ate):
+    """The same flight with the default calibration errors, rolling shutter, lens and vibration: today's VIO
+    (no online calibration) still covers the run without re-initialising; it is less accurate (BENCHMARKS.md)."""
+    from skytwin.flight.generate import generate
+    from skytwin.vio.runner import run_dataset
+
+    out = generate("default", tmp_path / "real", duration_s=14.0, seed=7, progress=False).out  # as `sequence`
+    run = run_dataset(out)
+    est = run.estimates
+    rmse, _ = ate(out, np.array([e.t for e in est]), [e.position_world for e in est], [e.quat_wxyz for e in est])
+    assert run.stats.reinits == 0 and abs(est[-1].t - run.duration_s) < 0.06
+    assert rmse < 5 * ATE_BOUND_M, f"ATE {rmse:.3f} m"
 
 
 def test_covariance_is_sane(sequence_run):
