@@ -53,11 +53,12 @@ class RigCalibration:
         return scenario.rng("cam0.stamps")
 
     def stamp(self, t_true: float, rng: np.random.Generator) -> float:
-        """The camera's stamp [s] of a frame truly exposed at `t_true` (never negative)."""
+        """The camera's stamp [s] of a frame truly exposed at `t_true` (never negative, whole ns)."""
         if self.perfect:
             return t_true
         jitter = float(rng.normal(0.0, self.jitter_s)) if self.jitter_s > 0 else 0.0
-        return max(0.0, t_true - self.timeshift_true_s + jitter)
+        # on the dataset's integer-ns grid, so an online estimator sees exactly the times a reader gives back
+        return round(max(0.0, t_true - self.timeshift_true_s + jitter) * 1e9) / 1e9
 
     def imu_keys(self, imu: ImuConfig) -> dict[str, list[float]]:
         """The IMU's scale factor and misalignment under their sensor.yaml keys."""
