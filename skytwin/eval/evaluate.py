@@ -21,6 +21,7 @@ Everything except `timing` is deterministic.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +47,9 @@ from skytwin.io.truth import TruthReader
 
 NEES_DOF = 3
 MAX_DIFF_S = 0.01  # association tolerance [s] (evo's default)
+
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -158,6 +162,13 @@ def _after_faults(t: np.ndarray, norms: np.ndarray, inside: np.ndarray, windows:
     return out
 
 
+def truth_scenario_gaps(scenario: dict[str, Any]) -> list[str]:
+    """The top-level keys every `Scenario.truth_dump` writes that `scenario` lacks."""
+    from skytwin.core.scenario import TRUTH_OPTIONAL, Scenario
+
+    return [k for k in Scenario.model_fields if k not in TRUTH_OPTIONAL and k not in scenario]
+
+
 def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
     info: dict[str, Any] = {"dataset": truth_reader.root.name}
     scenario: dict[str, Any] = {}
@@ -166,10 +177,27 @@ def scenario_info(truth_reader: TruthReader) -> dict[str, Any]:
             scenario = truth_reader.scenario() or {}
         except SkytwinError as error:
             raise EvalError(f"{truth_reader.root}/truth/scenario.yaml: {error}") from None
+        missing = truth_scenario_gaps(scenario)
+        if missing:  # a whole truth_dump has every key: this one was cut short or edited
+            log.warning("%s/truth/scenario.yaml: missing %s (a truncated file?); scored without them",
+                        truth_reader.root, ", ".join(missing))
     for key in ("name", "seed", "duration_s"):
         if key in scenario:
             info[key] = scenario[key]
     info["faults"] = [[f.t_start_s, f.t_end_s, f.kind, f.axis, f.magnitude] for f in truth_reader.faults()]
+    if (truth_reader.root / "mav0" / "cam0" / "faults.csv").is_file():  # older data has none
+        info["camera_faults"] = [[f.t_start_s, f.t_end_s, f.kind, f.magnitude] for f in truth_reader.camera_faults()]
+    calibration = truth_reader.calibration()
+    if calibration is not None and "cam0" in calibration:  # older data has no truth calibration
+        from skytwin.eval.reprojection import calibration_reprojection_px
+        from skytwin.io.sensor_yaml import read_yaml
+
+        cam0 = truth_reader.root / "mav0" / "cam0" / "sensor.yaml"
+        try:
+            info["calibration_reprojection"] = calibration_reprojection_px(read_yaml(cam0), calibration["cam0"],
+                                                                           str(cam0))
+        except (KeyError, TypeError, ValueError) as error:
+            raise EvalError(f"{truth_reader.root}/truth/calibration.yaml or {cam0}: malformed ({error})") from None
     info["nees_dof"] = NEES_DOF
     info["association_max_diff_s"] = MAX_DIFF_S
     return info

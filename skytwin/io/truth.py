@@ -14,7 +14,7 @@ import numpy as np
 
 from skytwin.core.config import validate
 from skytwin.core.errors import DatasetError
-from skytwin.core.scenario import GpsFaultConfig
+from skytwin.core.scenario import CameraFaultConfig, GpsFaultConfig
 from skytwin.io.csvio import iter_rows, parse_numeric_rows
 from skytwin.io.rowcheck import checked_rows
 from skytwin.io.sensor_yaml import read_yaml
@@ -35,8 +35,10 @@ class GroundTruth:
 
 
 class TruthReader:
-    """Reads `mav0/state_groundtruth_estimate0/`, `mav0/gps0/faults.csv`, `truth/params.yaml` and
-    `truth/scenario.yaml` of a dataset folder. Times are t = (ns − t0) / 1e9 (our datasets: t0 = 0)."""
+    """Reads `mav0/state_groundtruth_estimate0/`, `mav0/gps0/faults.csv`, `mav0/cam0/faults.csv`,
+    `truth/params.yaml`,
+    `truth/scenario.yaml` and `truth/calibration.yaml` of a dataset folder. Times are t = (ns − t0) / 1e9
+    (our datasets: t0 = 0)."""
 
     def __init__(self, path: str | Path, t0_ns: int = 0) -> None:
         self.root = Path(path)
@@ -82,8 +84,30 @@ class TruthReader:
             log.warning("%s: skipped %d rows (0 malformed, %d duplicates)", path, duplicates, duplicates)
         return out
 
+    def camera_faults(self) -> list[CameraFaultConfig]:
+        """mav0/cam0/faults.csv (`#t_start [s],t_end [s],kind,magnitude`); [] if the file is absent."""
+        path = self.root / "mav0" / "cam0" / "faults.csv"
+        if not path.is_file():
+            return []
+        out = []
+        for number, parts in iter_rows(path):
+            if len(parts) != 4:
+                raise DatasetError(f"{path}:{number}: expected 4 columns t_start,t_end,kind,magnitude")
+            try:
+                data = {"t_start_s": float(parts[0]), "t_end_s": float(parts[1]), "kind": parts[2],
+                        "magnitude": float(parts[3])}
+            except ValueError as error:
+                raise DatasetError(f"{path}:{number}: {error}") from None
+            out.append(validate(CameraFaultConfig, data, f"{path}:{number}"))
+        return out
+
     def params(self) -> dict[str, Any]:
         return read_yaml(self.root / "truth" / "params.yaml")
 
     def scenario(self) -> dict[str, Any]:
         return read_yaml(self.root / "truth" / "scenario.yaml")
+
+    def calibration(self) -> dict[str, Any] | None:
+        """truth/calibration.yaml (the rig's true calibration), or None where there is none (older data)."""
+        path = self.root / "truth" / "calibration.yaml"
+        return read_yaml(path) if path.is_file() else None
