@@ -8,13 +8,13 @@ import argparse
 def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "run", help="the main job: closed-loop flight, all estimators, the twin over MAVLink, report",
-        description="Fly ONE closed-loop flight recording its dataset, with every estimator online: the VIO on "
-        "the rendered RGB-D frames and the IMU, the GPS/VIO pose graphs (gps_vo_imu, gps_vo_imu_naive), and the "
-        "twin EKF (gps_vo_imu_twin) on the --measurement graph and the twin, which runs in its own process over "
-        "the signed MAVLink link; the controller flies on gps_vo_imu_twin, never on truth. Then gps_imu on the "
-        "recorded streams, evaluation, and report.md, report.html, metrics.json, trajectories/ and dataset/ "
-        "under --out. Work happens in OUT.partial/ (marked INCOMPLETE) and is renamed to OUT only "
-        "when everything is done.",
+        description="Fly ONE closed-loop flight recording its dataset, with every estimator online: the VIO on the "
+        "rendered RGB-D frames and the IMU, the GPS/VIO pose graphs (gps_vo_imu, gps_vo_imu_naive), and the "
+        "twin EKF (gps_vo_imu_twin) on the --measurement (default: the raw GPS fixes) and the twin, which "
+        "runs in its own process over the signed MAVLink link; the controller flies on gps_vo_imu_twin, never"
+        " on truth. Then gps_imu on the recorded streams, evaluation, and report.md, report.html, "
+        "metrics.json, trajectories/ and dataset/ under --out. Work happens in OUT.partial/ (marked "
+        "INCOMPLETE) and is renamed to OUT only when everything is done.",
     )
     parser.add_argument("--scenario", default="default", help="shipped scenario name or YAML path (default: default)")
     parser.add_argument("--out", default="out/run", help="output folder (default: out/run; replaced if it holds an "
@@ -24,9 +24,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "scenario's 125 s take about 2-3 min on 2 cores)")
     parser.add_argument("--seed", type=int, help="replace the scenario's seed")
     parser.add_argument("--measurement", choices=("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes"),
-                        default="gps_vo_imu_naive",
-                        help="the twin EKF's measurement: the paper's multimodal estimate (default), our robust "
-                        "pose graph, or the raw GPS fixes with a receiver-bias state in the EKF")
+                        default="gps_fixes",
+                        help="the twin EKF's measurement: the raw GPS fixes with a receiver-bias state in the EKF "
+                        "(default: its fault holds end), the paper's multimodal estimate, or our robust pose graph")
     parser.add_argument("--dataset", choices=("png", "none"), default="png",
                         help="png (default): record the dataset with its images; none: no images (trajectories, "
                         "metrics, figures and the small sensor CSVs only, a few %% of the disk; the same numbers)")

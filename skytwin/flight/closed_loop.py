@@ -42,8 +42,9 @@ ROWS = ("t", "truth", "z", "ekf", "status", "twin", "setpoint")
 class LoopOptions:
     """The closed loop's settings (rates in Hz)."""
 
-    #: the twin EKF's measurement: gps_vo_imu_naive (paper), gps_vo_imu, or gps_fixes (the raw fixes)
-    measurement: str = "gps_vo_imu_naive"
+    #: the twin EKF's measurement: gps_fixes (the raw fixes; the default, see BENCHMARKS "fault lifecycle"),
+    #: gps_vo_imu_naive (the paper's) or gps_vo_imu
+    measurement: str = "gps_fixes"
     estimate_rate_hz: float = 10.0
     setpoint_rate_hz: float = 50.0
     twin: str = "process"  #: "process" (its own process over the signed link) or "in_process" (tests)

@@ -5,8 +5,9 @@ Stages (each one function call, each with a progress bar):
    flies the mission with its controller closed on `gps_vo_imu_twin`, never on truth, while every sensor is
    recorded into `dataset/` (EuRoC + TUM). Online in the loop: the rendered RGB-D frames and the IMU feed
    the VIO; the VIO, the GPS and the magnetometer feed both pose graphs (`gps_vo_imu`, `gps_vo_imu_naive`);
-   the `--measurement` one and the twin's prediction (`skytwin twin serve` in its own process, over the
-   signed MAVLink link, lock-step on simulation time) feed the twin EKF, whose output the controller flies.
+   the `--measurement` (default the raw GPS fixes, with the robust graph's attitude) and the twin's
+   prediction (`skytwin twin serve` in its own process, over the signed MAVLink link, lock-step on
+   simulation time) feed the twin EKF, whose output the controller flies.
 2. **methods**: `vo_imu`, `gps_vo_imu`, `gps_vo_imu_naive`, `gps_vo_imu_twin` are the loop's causal outputs
    (the same code offline gives the same keyframe outputs); `gps_imu` runs over the recorded dataset.
 3. **eval** (`skytwin.eval.evaluate`) and **report** (`skytwin.flight.report`).
@@ -61,7 +62,7 @@ class RunOptions:
     seed: int | None = None
     realtime: bool = False
     progress: bool = True
-    measurement: str = "gps_vo_imu_naive"  #: the twin EKF's measurement (gps_vo_imu_naive, as the paper, or gps_vo_imu)
+    measurement: str = "gps_fixes"  #: the twin EKF's measurement (gps_fixes, gps_vo_imu_naive as the paper, gps_vo_imu)
     link_guard_s: float = 30.0  #: lock-step wall-clock guard per twin answer [s]
     #: "png": the dataset with its images; "none": no images (trajectories, metrics, figures and the small
     #: sensor CSVs only; the report's sample frames are kept in memory). The same numbers either way.
