@@ -215,6 +215,27 @@ def metrics_table(metrics: dict) -> str:
     return "\n".join(rows)
 
 
+def prediction_section(metrics: dict) -> list[str]:
+    """The predictors' displacement scores (metrics.json `prediction`), one row per horizon."""
+    pred = metrics.get("prediction")
+    if not pred:
+        return []
+    names = ("twin", "setpoint", "constant_velocity")
+    md = ["## Predictions, scored on displacement", "",
+          "RMS of the 3-D error [m] of each predictor's displacement p(t+h) − p(t) against the true one, from "
+          "what was known at t (t ≥ 5 s, every 1 s): the nominal twin run forward from the EKF output at t "
+          "through the mission's setpoints; the setpoint change; the EKF velocity × h. The ratio columns are "
+          "the twin's error over each baseline's (the target is ≤ 0.5 at 1 s and 3 s).", "",
+          "| h [s] | " + " | ".join(names) + " | twin / setpoint | twin / constant velocity |",
+          "|---|---|---|---|---|---|"]
+    for h, row in pred.items():
+        def ratio(b: str):
+            return row["twin"] / row[b] if row.get("twin") is not None and row.get(b) else None
+        md.append(f"| {h} | " + " | ".join(_fmt(row.get(n)) for n in names)
+                  + f" | {_fmt(ratio('setpoint'))} | {_fmt(ratio('constant_velocity'))} |")
+    return md + [""]
+
+
 def lifecycle_section(out: Path, metrics: dict) -> list[str]:
     """The twin EKF's fault lifecycle: its figures from metrics.json and every transition, with its reason,
     from the decisions file (a user reads here when the filter stopped and started trusting the GPS)."""
@@ -281,6 +302,7 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
           "inside the scenario's GPS fault windows that fall in the flight (– if none). The estimators read only "
           "sensor streams (live in the loop; the same streams are in `dataset/mav0/`), never truth; truth is "
           "read here, to score.", ""]
+    md += prediction_section(metrics)
     md += lifecycle_section(out, metrics)
     for title, text, img in sections:
         md += [f"## {title}", "", text, ""]

@@ -218,6 +218,9 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     lap("eval", t0)
     bar.update(1)
     t0 = time.perf_counter()
+    metrics["prediction"] = prediction_scores(flight, scenario, loop.setpoint_rate_hz)
+    lap("prediction", t0)
+    t0 = time.perf_counter()
     settings, metrics["scenario"]["flight"] = flight_summary(flight, scenario, options)
     if options.realtime:  # how far the paced flight fell behind sensor time (0 = kept real time)
         timing["realtime_lag_flight_s"] = round(pacer.max_lag_s, 3)
@@ -279,6 +282,50 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
                "armed_at_s": round(float(flight.armed_at_s), 3),
                "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE}
     return settings, summary
+
+
+PREDICTION_EVERY_S = 1.0  #: start times of the displacement scores, subsampled (each twin run costs ≈ 3 s of physics)
+
+
+def prediction_scores(flight, scenario: Scenario, setpoint_rate_hz: float,
+                      every_s: float = PREDICTION_EVERY_S) -> dict[str, dict[str, float]]:
+    """metrics.json's `prediction[h][predictor]` = RMS [m] of the 3-D error of the predicted displacement
+    against the true p(t+h) − p(t), at the EKF's estimate times t ≥ SCORE_AFTER_S on an `every_s` grid
+    (subsampled: one nominal-twin forward run per start time) with t + h ≤ the flight's end. Predictors,
+    from what was known at t: `twin` (`skytwin.twin.forward`, from the EKF output at t, flying the mission's
+    setpoints), `setpoint` sp(t+h) − sp(t), `constant_velocity` v̂(t)·h with v̂ the EKF velocity. The truth
+    (the flight's per-estimate true positions) is read only here, for scoring."""
+    from skytwin.eval.prediction import HORIZONS_S, horizon_key, score_displacements, true_displacements
+    from skytwin.flight.rig import build_trajectory
+    from skytwin.twin.forward import twin_displacements
+    from skytwin.vehicle.params import load_nominal_params
+
+    trajectory = build_trajectory(scenario.trajectory, scenario.duration_s)
+    params = load_nominal_params()
+    t_end = float(flight.t[-1])
+    starts = [e for e in flight.twin_estimates
+              if e.t >= SCORE_AFTER_S - 1e-9 and abs(e.t / every_s - round(e.t / every_s)) < 1e-6
+              and e.velocity_world is not None and np.isfinite(e.velocity_world).all()
+              and np.isfinite(e.position_world).all()]
+    h = np.asarray(HORIZONS_S)
+    t = np.array([e.t for e in starts])
+    v0 = np.array([e.velocity_world for e in starts]).reshape(-1, 3)
+    twin = np.full((len(starts), len(h), 3), np.nan)
+    for i, e in enumerate(starts):
+        reach = h[e.t + h <= t_end + 1e-9]
+        if reach.size:
+            twin[i, :reach.size] = twin_displacements(e, trajectory.setpoint, reach, setpoint_rate_hz, params)
+    out: dict[str, dict[str, float]] = {}
+    for j, hj in enumerate(h):
+        true = true_displacements(flight.t, flight.truth, t, float(hj))
+        sp = np.array([trajectory.setpoint(tk + hj).position_world - trajectory.setpoint(tk).position_world
+                       for tk in t]).reshape(-1, 3)
+        sp[t + hj > t_end + 1e-9] = np.nan
+        cv = v0 * hj
+        cv[t + hj > t_end + 1e-9] = np.nan
+        scores = score_displacements({"twin": twin[:, j], "setpoint": sp, "constant_velocity": cv}, true)
+        out[horizon_key(hj)] = {k: round(v, 4) if np.isfinite(v) else None for k, v in scores.items()}
+    return out
 
 
 def _rms_finite(err: np.ndarray) -> float:

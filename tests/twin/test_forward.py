@@ -1,0 +1,29 @@
+"""The nominal twin's open-loop forward run: it holds a hover and follows a moving setpoint."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skytwin.core.measurements import PoseEstimate, Setpoint
+from skytwin.twin.forward import twin_displacements
+
+COV = np.diag([0.01, 0.01, 0.01, 1e-4, 1e-4, 1e-4])
+
+
+def test_a_hover_state_at_a_hover_setpoint_stays_put() -> None:
+    hover = np.array([2.0, -1.0, 5.0])
+    start = PoseEstimate(10.0, hover, np.array([1.0, 0.0, 0.0, 0.0]), COV, np.zeros(3))
+    d = twin_displacements(start, lambda t: Setpoint(t, hover, np.zeros(3), 0.0), (0.1, 1.0, 3.0))
+    assert d.shape == (3, 3) and np.isfinite(d).all()
+    assert np.linalg.norm(d, axis=1).max() < 0.05, d
+
+
+def test_a_cruise_state_on_a_moving_setpoint_moves_with_it() -> None:
+    """Started on a setpoint cruising east at 2 m/s with that velocity, the twin covers ≈ 2 m/s · h; a twin
+    that ignored its start velocity or its setpoints would not."""
+    v = np.array([2.0, 0.0, 0.0])
+    p0 = np.array([0.0, 0.0, 5.0])
+    start = PoseEstimate(10.0, p0, np.array([1.0, 0.0, 0.0, 0.0]), COV, v)
+    sp = lambda t: Setpoint(t, p0 + v * (t - 10.0), v, 0.0)  # noqa: E731
+    d = twin_displacements(start, sp, (1.0, 3.0))
+    np.testing.assert_allclose(d, np.outer([1.0, 3.0], v), atol=0.3)

@@ -1,0 +1,44 @@
+"""Open-loop forward runs of the nominal twin, for scoring its predicted displacement.
+
+From an estimate at t (position, attitude, velocity; world ENU, body FLU) a fresh `MujocoTwinPredictor`
+(nominal parameters, still air, the vehicle's controller) is initialised on that estimate alone and flies
+the mission's setpoints, fed at `setpoint_rate_hz` as the loop feeds them, to t + max(horizons). Nothing
+after t re-synchronises it: its displacement p_twin(t+h) − p_est(t) uses only what was known at t (the
+estimate and the mission plan, which the setpoint baseline also uses). The controller starts with zero
+integrators and the body rate at zero (the record carries no gyro).
+
+Each run costs ≈ max(horizons) × 800 physics steps, so the caller subsamples the start times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from skytwin.core.measurements import PoseEstimate, Setpoint
+
+
+def twin_displacements(start: PoseEstimate, setpoint_at: Callable[[float], Setpoint], horizons_s: Sequence[float],
+                       setpoint_rate_hz: float = 50.0, params=None, options=None) -> np.ndarray:
+    """The twin's predicted displacement [m] (len(horizons_s) × 3, world ENU) over each horizon from `start`:
+    predicted p(t+h) − start's position. `setpoint_at(t)` is the mission's setpoint at t; `params` the
+    nominal `VehicleParams` (default: the predictor's nominal set; pass it to load it once)."""
+    from skytwin.twin.predictor import MujocoTwinPredictor, TwinPredictorOptions
+
+    o = options or TwinPredictorOptions(rollout=False, use_imu_rate=False)
+    twin = MujocoTwinPredictor(o, params=params)
+    t0 = float(start.t)
+    horizons = np.asarray(horizons_s, dtype=float)
+    k = int(np.floor(t0 * setpoint_rate_hz + 1e-9))
+    k_end = int(np.ceil((t0 + horizons.max()) * setpoint_rate_hz - 1e-9))
+    for i in range(k, k_end + 1):
+        twin.update_setpoint(setpoint_at(i / setpoint_rate_hz))
+    twin.update_estimate(start)
+    p0 = np.asarray(start.position_world, dtype=float)
+    out = np.full((len(horizons), 3), np.nan)
+    for j in np.argsort(horizons):  # time only moves forward
+        pred = twin.predict(t0 + float(horizons[j]))
+        if pred is not None:
+            out[j] = np.asarray(pred.position_world, dtype=float) - p0
+    return out
