@@ -229,10 +229,10 @@ def prediction_section(metrics: dict) -> list[str]:
           "| h [s] | " + " | ".join(names) + " | twin / setpoint | twin / constant velocity |",
           "|---|---|---|---|---|---|"]
     for h, row in pred.items():
-        def ratio(b: str):
-            return row["twin"] / row[b] if row.get("twin") is not None and row.get(b) else None
-        md.append(f"| {h} | " + " | ".join(_fmt(row.get(n)) for n in names)
-                  + f" | {_fmt(ratio('setpoint'))} | {_fmt(ratio('constant_velocity'))} |")
+        ratios = [row["twin"] / row[b] if row.get("twin") is not None and row.get(b) else None
+                  for b in ("setpoint", "constant_velocity")]
+        md.append(f"| {h} | " + " | ".join(_fmt(row.get(n)) for n in names) + " | "
+                  + " | ".join(_fmt(r) for r in ratios) + " |")
     return md + [""]
 
 

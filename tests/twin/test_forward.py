@@ -26,4 +26,4 @@ def test_a_cruise_state_on_a_moving_setpoint_moves_with_it() -> None:
     start = PoseEstimate(10.0, p0, np.array([1.0, 0.0, 0.0, 0.0]), COV, v)
     sp = lambda t: Setpoint(t, p0 + v * (t - 10.0), v, 0.0)  # noqa: E731
     d = twin_displacements(start, sp, (1.0, 3.0))
-    np.testing.assert_allclose(d, np.outer([1.0, 3.0], v), atol=0.3)
+    np.testing.assert_allclose(d, np.outer([1.0, 3.0], v), atol=0.1)
