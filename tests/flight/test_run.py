@@ -37,7 +37,7 @@ def test_outputs_exist_and_look_complete(run_out) -> None:
     assert html.count("data:image/png;base64,") >= 6 and "src=\"figures/" not in html  # self-contained
     md = (out / "report.md").read_text()
     for needle in ("Fig. 13", "Fig. 14", "Fig. 15", "Fig. 16", "playground", "RGB and depth", "Settings",
-                   "online"):
+                   "online", "scored on displacement"):
         assert needle in md, needle
     for line in md.splitlines():
         if line.startswith("![") and "figures/" in line:
@@ -48,7 +48,12 @@ def test_outputs_exist_and_look_complete(run_out) -> None:
 def test_metrics_schema_and_loose_ordering(run_out) -> None:
     out, _ = run_out
     m = json.loads((out / "metrics.json").read_text())
-    assert set(m) == {"scenario", "methods", "timing"}
+    assert set(m) == {"scenario", "methods", "prediction", "timing"}
+    assert set(m["prediction"]) == {"0.1", "1.0", "3.0"}
+    for h, row in m["prediction"].items():  # 12 s: scored from 5 s, every 1 s, while t + h fits in the flight
+        assert set(row) == {"twin", "setpoint", "constant_velocity"}, h
+        assert all(v is not None and 0.0 <= v < 10.0 for v in row.values()), (h, row)
+    assert m["prediction"]["0.1"]["twin"] < m["prediction"]["3.0"]["twin"]  # errors grow with the horizon
     assert set(m["methods"]) == set(METHODS)
     keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
             "poses_matched", "trajectory_coverage", "truth_coverage"}
