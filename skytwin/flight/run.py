@@ -9,7 +9,9 @@ Stages (each one function call, each with a progress bar):
    signed MAVLink link, lock-step on simulation time) feed the twin EKF, whose output the controller flies.
 2. **methods**: `vo_imu`, `gps_vo_imu`, `gps_vo_imu_naive`, `gps_vo_imu_twin` are the loop's causal outputs
    (the same code offline gives the same keyframe outputs); `gps_imu` runs over the recorded dataset.
-3. **eval** (`skytwin.eval.evaluate`) and **report** (`skytwin.flight.report`).
+3. **eval** (`skytwin.eval.evaluate`), the predictors' displacement scores (`prediction_scores`: the nominal
+   twin run forward from the EKF output, the setpoint change, constant velocity) and **report**
+   (`skytwin.flight.report`).
 
 Outputs go to `OUT.partial/` with an `INCOMPLETE` marker; only a finished run is renamed to `OUT` (an older
 `OUT` is replaced then). A failed or interrupted run leaves `OUT.partial/INCOMPLETE` saying why; a rerun
