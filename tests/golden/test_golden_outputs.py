@@ -28,8 +28,8 @@ HERE = Path(__file__).parent
 MARKER = "skytwin-output.json"
 GOLDEN = {
     "generate_6s": "058c6e133b8e4cc1cbb44f53f4411da0c1e7dfa829cdc94ddddc8c7cbb3f9e03",
-    "run_20s_metrics": "9be72d3b7d6cb76d6c75080d6b286c8c5e473ffe3de7e98fe8d6ab6ce6a7728d",
-    "twin_fuse": "586f063882bf8c047209c26635e513d00b0c26c6cab54249d692d69d40674f65",
+    "run_20s_metrics": "853208cb786ab295be81e954b5fe0ca163d6b8d1804e97053cf9281aa07eb2e5",
+    "twin_fuse": "04cbf392e109735cd9d08ddfd09836aaf01e64beb1a4b1dcff6e60f610b16083",
 }
 
 
