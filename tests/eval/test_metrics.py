@@ -136,7 +136,7 @@ def test_cli_writes_the_contract_schema_deterministically_with_plots(dataset, tm
     assert set(d) == {"scenario", "methods", "timing"}
     assert set(d["methods"]) == {"gps_vo_imu", "vo_imu"}
     for m in d["methods"].values():
-        assert set(m) == SCHEMA
+        assert set(m) == SCHEMA | {"after_faults_rmse_m"}  # the dataset has fault windows
         assert set(m["fault_windows"]) == {"max_m", "rmse_m"}
     assert d["scenario"]["name"] == "default" and d["scenario"]["seed"] == 21
     documents[0].pop("timing"), documents[1].pop("timing")
