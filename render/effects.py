@@ -163,13 +163,15 @@ class ColorPipeline:
         return np.array([fx * (-w[1] - v[0] / z), fy * (w[0] - v[1] / z)])
 
     def _rolling_shutter(self, linear: np.ndarray, motion: CameraMotion | None, depth_m: np.ndarray) -> np.ndarray:
-        """Row r is read `line_readout_s` later than row r−1: shift each row by the flow over that delay."""
+        """Row r is read `line_readout_s` later than row r−1: each row shows the scene where the image flow has
+        carried it by that row's readout time τ (the middle row at the stamp), so the content of row r sits
+        at p + flow·τ(r). `cv2.remap` pulls, hence the minus: dst(p) = src(p − flow·τ)."""
         if motion is None:
             return linear
         flow = self._centre_flow(motion, depth_m)
         delay = self._readout_s
-        map_x = self._grid_x + np.float32(flow[0]) * delay
-        map_y = self._grid_y + np.float32(flow[1]) * delay
+        map_x = self._grid_x - np.float32(flow[0]) * delay
+        map_y = self._grid_y - np.float32(flow[1]) * delay
         return cv2.remap(linear, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def apply(self, rgb: np.ndarray, depth_m: np.ndarray, t: float,

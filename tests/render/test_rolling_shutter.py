@@ -1,0 +1,30 @@
+"""The rolling shutter moves each row the way the scene moves: a row read later shows the content where
+the image flow has carried it (what a VIO's row-time model assumes)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skytwin.core.measurements import Intrinsics
+from skytwin.render.effects import CameraMotion, ColorPipeline, EffectParams
+
+
+def test_a_later_row_shows_the_content_further_along_the_flow():
+    intr = Intrinsics(600.0, 600.0, 320.0, 240.0, 640, 480)
+    params = EffectParams(line_readout_s=30e-6)
+    pipe = ColorPipeline(intr, effects=("rolling_shutter",), params=params)
+    rgb = np.full((480, 640, 3), 20, np.uint8)
+    rgb[:, 318:323] = 230  # a bright vertical bar at u = 320
+    depth = np.full((480, 640), 5.0, np.float32)
+    # yawing right about the optical y axis (y down): the scene flows to the left at fx·ω = 600 px/s
+    out, _ = pipe.apply(rgb, depth, 0.0, CameraMotion(np.zeros(3), np.array([0.0, 1.0, 0.0])))
+    grey = out.astype(float).mean(axis=2)
+
+    def bar_u(row: int) -> float:
+        line = grey[row] - grey[row].min()
+        return float((line * np.arange(640)).sum() / line.sum())
+
+    shift = 600.0 * 240 * 30e-6  # 4.3 px at the last row, −4.3 px at the first
+    assert abs(bar_u(240) - 320.0) < 0.5
+    assert bar_u(479) < 320.0 - 0.8 * shift  # read later: moved further left, with the flow
+    assert bar_u(0) > 320.0 + 0.8 * shift
