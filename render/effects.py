@@ -110,6 +110,9 @@ class ColorPipeline:
         # rolling shutter: each row's readout time, from the camera model once; per frame only the flow changes
         self._readout_s = CameraModel(intrinsics).readout_time_map(self.params.line_readout_s)
         self._grid_x, self._grid_y = xx, yy
+        self._x_norm = ((xx - intrinsics.cx) / intrinsics.fx).astype(np.float32)
+        self._y_norm = ((yy - intrinsics.cy) / intrinsics.fy).astype(np.float32)
+        self._xy_norm = self._x_norm * self._y_norm
         self._noise = np.empty((h, w, 3), np.float32)
 
     @property
@@ -162,16 +165,29 @@ class ColorPipeline:
         fx, fy = self.intrinsics.fx, self.intrinsics.fy
         return np.array([fx * (-w[1] - v[0] / z), fy * (w[0] - v[1] / z)])
 
+    def _flow_field(self, motion: CameraMotion, depth_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-pixel flow [px/s] of a static scene seen by a moving camera: the instantaneous motion field
+        (Longuet-Higgins & Prazdny 1980) at each pixel's normalised coordinates and depth, optical frame.
+        Pixels without depth (sky) are at infinity: only the rotation moves them."""
+        v = np.asarray(motion.linear_velocity, np.float32)
+        w = np.asarray(motion.angular_velocity, np.float32)
+        x, y, xy = self._x_norm, self._y_norm, self._xy_norm
+        inverse_z = np.divide(1.0, depth_m, out=np.zeros(depth_m.shape, np.float32), where=depth_m > 0)
+        dx = (x * v[2] - v[0]) * inverse_z + xy * w[0] - (1.0 + x * x) * w[1] + y * w[2]
+        dy = (y * v[2] - v[1]) * inverse_z + (1.0 + y * y) * w[0] - xy * w[1] - x * w[2]
+        return np.float32(self.intrinsics.fx) * dx, np.float32(self.intrinsics.fy) * dy
+
     def _rolling_shutter(self, linear: np.ndarray, motion: CameraMotion | None, depth_m: np.ndarray) -> np.ndarray:
         """Row r is read `line_readout_s` later than row r−1: each row shows the scene where the image flow has
-        carried it by that row's readout time τ (the middle row at the stamp), so the content of row r sits
-        at p + flow·τ(r). `cv2.remap` pulls, hence the minus: dst(p) = src(p − flow·τ)."""
+        carried it by that row's readout time τ (the middle row at the stamp), so the content at p sits at
+        p + flow(p)·τ(r), with each pixel's own flow (a roll or a near object skews the image unevenly).
+        `cv2.remap` pulls, hence the minus: dst(p) = src(p − flow·τ) to first order."""
         if motion is None:
             return linear
-        flow = self._centre_flow(motion, depth_m)
+        flow_x, flow_y = self._flow_field(motion, depth_m)
         delay = self._readout_s
-        map_x = self._grid_x - np.float32(flow[0]) * delay
-        map_y = self._grid_y - np.float32(flow[1]) * delay
+        map_x = self._grid_x - flow_x * delay
+        map_y = self._grid_y - flow_y * delay
         return cv2.remap(linear, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def apply(self, rgb: np.ndarray, depth_m: np.ndarray, t: float,
