@@ -37,6 +37,7 @@ from skytwin.core.camera_model import CameraModel
 from skytwin.core.errors import VioError
 from skytwin.core.measurements import ImuSample, PoseEstimate
 from skytwin.vio.backend import Backend, KeyframeState, world_covariance
+from skytwin.vio.calibration import OnlineCalibration
 from skytwin.vio.frontend import Frontend, TrackSet
 from skytwin.vio.initialisation import initial_state, is_static
 from skytwin.vio.keyframes import KeyframePolicy
@@ -71,6 +72,7 @@ class VioStats:
     zupt_keyframes: int = 0  #: keyframes given the zero-velocity prior (at rest)
     landmarks_added: int = 0
     visual_factors: int = 0
+    calibration: dict[str, int] = field(default_factory=dict)  #: the online calibration's counts (pairs, solves…)
     time_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(
         ("decode", "orb", "tracking", "landmarks", "backend"), 0.0))
 
@@ -113,6 +115,11 @@ class Vio:
         self._prev_imu: ImuSample | None = None
         self._gyro_rot = gtsam.Rot3()  # R_b(last frame)_b(now) from the gyro
         self._gyro_bias0 = np.zeros(3)
+        #: the online camera–IMU calibration (time offset, mount rotation) and what the VIO applies of it
+        self.calibration = OnlineCalibration(self.config.calibration, self.config.T_body_camera_array)
+        self.stats.calibration = self.calibration.stats
+        self._flow: tuple[TrackSet, float, np.ndarray | None] | None = None  # last frame's tracks, dt, homography
+        self._rows = 0
 
     @property
     def initialised(self) -> bool:
@@ -145,6 +152,7 @@ class Vio:
             self._gyro_rot = self._gyro_rot.compose(gtsam.Rot3.Expmap(omega * (t - self._prev_imu.t)))
         self._prev_imu = sample
         self._t_imu = t
+        self.calibration.add_gyro(t, gyro)
         self._recent_imu.append(sample)
         while self._recent_imu and self._recent_imu[0].t < t - self.config.backend.zupt_window_s - 0.05:
             self._recent_imu.popleft()
@@ -196,6 +204,8 @@ class Vio:
         if self.backend is None:
             self.backend = Backend(self.config, frame.intrinsics)
             self._camera = CameraModel(frame.intrinsics)
+            self.calibration.K = np.array(self.backend.K.K())
+            self._rows = rgb.shape[0]
         if not self.initialised:
             if len(self._imu_history) < self.config.init.min_imu_samples or self._imu_history[-1].t < t - 0.1:
                 self.stats.skip("frame_before_imu")
@@ -211,10 +221,16 @@ class Vio:
             K = frame.intrinsics.K
             H = K @ R_c0_c1.T @ np.linalg.inv(K)  # pixel map for points at infinity, frame 0 → frame 1
         self._gyro_rot = gtsam.Rot3()
+        previous = self.frontend.tracks
         tracks = self._track(gray, H)
+        self._flow = (previous, gap, H)
         if self.initialised and not force_keyframe and not self.policy.is_keyframe(t, tracks):
+            self._calibrate(t, depth_m)
             return None
-        return self._keyframe(t, gray, depth_m, tracks)
+        estimate = self._keyframe(t, gray, depth_m, tracks)
+        if estimate.status == "ok":
+            self._calibrate(t, depth_m)
+        return estimate
 
     # -- internals ------------------------------------------------------------------------------
     def _track(self, gray: np.ndarray, H: np.ndarray | None) -> TrackSet:
@@ -236,6 +252,55 @@ class Vio:
         if self._camera is None or not self._camera.distorted or len(tracks) == 0:
             return tracks
         return TrackSet(tracks.ids, self._camera.undistort_keypoints(tracks.uv).astype(np.float32))
+
+    def _pixel_velocity(self, tracks: TrackSet) -> np.ndarray:
+        """Each track's image velocity [px/s] since the last frame; a track born at this frame moves with the
+        gyro's rotational flow (the homography of points at infinity)."""
+        vel = np.zeros((len(tracks), 2))
+        if self._flow is None or len(tracks) == 0:
+            return vel
+        previous, dt, H = self._flow
+        if not (np.isfinite(dt) and dt > 0):
+            return vel
+        if H is not None and np.isfinite(H).all():
+            back = cv2.perspectiveTransform(tracks.uv.reshape(-1, 1, 2).astype(np.float64), np.linalg.inv(H))
+            vel = (tracks.uv - back.reshape(-1, 2)) / dt
+        _common, i_prev, i_now = np.intersect1d(previous.ids, tracks.ids, assume_unique=True, return_indices=True)
+        vel[i_now] = (tracks.uv[i_now] - previous.uv[i_prev]) / dt
+        return vel
+
+    def _measured(self, tracks: TrackSet, with_time_offset: bool = True) -> TrackSet:
+        """The tracks as the backend takes them: ideal pinhole pixels at the keyframe's time. Each feature is
+        moved along its pixel velocity by its row's readout time (rolling shutter, the middle row at the stamp)
+        plus the calibrated time offset, when either is known and switched on."""
+        pinhole = self._pinhole(tracks)
+        o = self.config.calibration
+        rolling = o.rolling_shutter and o.line_delay_s is not None
+        delta = self.calibration.applied_time_offset() if with_time_offset else 0.0
+        if len(tracks) == 0 or (not rolling and delta == 0.0):
+            return pinhole
+        tau = np.full(len(tracks), delta)
+        if rolling:
+            tau = tau + (tracks.uv[:, 1].astype(float) - self._rows / 2.0) * o.line_delay_s
+        uv = pinhole.uv.astype(float) - tau[:, None] * self._pixel_velocity(tracks)
+        return TrackSet(pinhole.ids, uv.astype(np.float32))
+
+    def _calibrate(self, t: float, depth_m: np.ndarray) -> None:
+        """Feed the frame's tracks and the propagated state to the online calibration (vio mode); a
+        well-observed rotation replaces the mount the backend's new factors use."""
+        if not self.calibration.enabled or self.config.mode != "vio" or not self.initialised:
+            return
+        tracks = self.frontend.tracks
+        nav = self.propagator.predict()
+        rowtime = self._measured(tracks, with_time_offset=False)
+        estimate = self.calibration.add_frame(t, rowtime.ids, rowtime.uv, self._depth_at(depth_m, tracks.uv),
+                                              np.asarray(nav.velocity()), nav.pose().rotation().matrix(),
+                                              np.asarray(self.propagator.bias.gyroscope()))
+        R = self.calibration.applied_rotation() if estimate is not None else None
+        if R is not None:
+            T = self.backend.T_body_camera
+            self.backend.T_body_camera = gtsam.Pose3(gtsam.Rot3(R), T.translation())
+            self._T_bc = self.backend.T_body_camera
 
     def _depth_at(self, depth_m: np.ndarray, uv: np.ndarray) -> np.ndarray:
         """Depth [m] at each (u, v) (nearest pixel), NaN where invalid or outside the trusted range."""
@@ -274,9 +339,9 @@ class Vio:
         self._kf_times[k] = t
         tracks = self._redetect(gray)
         t0 = time.perf_counter()
-        nav_guess = self._pnp_check(self._pinhole(tracks), nav_guess)
+        nav_guess = self._pnp_check(self._measured(tracks), nav_guess)
         tracks = self.frontend.tracks
-        visual, new_points, stamps, observed = self._visual_factors(k, t, self._pinhole(tracks), depth_m,
+        visual, new_points, stamps, observed = self._visual_factors(k, t, self._measured(tracks), depth_m,
                                                                     nav_guess.pose(), depth_uv=tracks.uv)
         self.stats.time_s["landmarks"] += time.perf_counter() - t0
         status = "ok" if visual.size() >= MIN_VISUAL_FACTORS else "imu_only"

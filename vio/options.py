@@ -113,6 +113,41 @@ class InitOptions(StrictModel):
     static_gyro_max_rad_s: float = Field(0.03, gt=0.0)
 
 
+class CalibrationOptions(StrictModel):
+    """Online camera–IMU calibration (`skytwin.vio.calibration`): what `sensor.yaml` claims is a prior.
+
+    The prior σ are a user's belief in their calibration tool (Kalibr reports a few tenths of a degree and a
+    few ms when it converges well; these are wider on purpose), not any simulator's constants. The rolling
+    shutter's `line_delay_s` (one row's readout [s], the middle row at the stamp) comes from cam0's
+    `sensor.yaml` (`shutter: rolling`); each feature is moved to the middle-row time along its pixel
+    velocity, and so is the estimated time offset (VINS-Mono's feature-velocity formulation).
+    """
+
+    #: the two estimated states are off by default: on the realistic rig their estimates are not yet
+    #: better than the written prior (BENCHMARKS.md, "Online calibration"); the row-time model is on
+    time_offset: bool = False  # estimate the camera–IMU time offset
+    extrinsic_rotation: bool = False  # estimate the camera–IMU mount rotation
+    rolling_shutter: bool = True  # compensate each row's readout time when the camera is rolling
+    line_delay_s: float | None = Field(None, ge=0.0, le=1e-3)  # s per row; None = a global shutter
+    written_timeshift_s: float = 0.0  # sensor.yaml's timeshift_cam_imu [s] (already applied to the stamps)
+    time_offset_prior_sigma_s: float = Field(0.01, gt=0.0)
+    rotation_prior_sigma_deg: float = Field(1.0, gt=0.0)
+    translation_prior_sigma_m: float = Field(0.01, gt=0.0)  # reported only: not observable from rotations
+    gate_sigmas: float = Field(4.0, gt=0.0)  # an estimate farther than this many prior σ is refused
+    apply_below: float = Field(0.5, gt=0.0, le=1.0)  # used once its σ < this × the prior σ
+    max_pair_interval_s: float = Field(0.12, gt=0.0)  # consecutive frames further apart are not paired
+    min_pair_points: int = Field(15, ge=3)  # shared features with depth a pair needs
+    features_per_pair: int = Field(40, ge=3)  # an even subset of them is kept
+    pixel_sigma_floor_px: float = Field(0.1, gt=0.0)
+    velocity_sigma_m_s: float = Field(0.1, gt=0.0)  # how far each pair's translation may leave the VIO's (÷ dt)
+    gyro_rotation_sigma_rad_sqrt_s: float = Field(3e-4, gt=0.0)  # the integrated gyro's noise per pair (× √dt):
+    # a MEMS gyro with rotor vibration, wider than a datasheet's white noise
+    huber_k: float = Field(1.345, gt=0.0)
+    window_pairs: int = Field(600, ge=10)  # the newest pairs kept (30 s at 20 Hz)
+    min_pairs: int = Field(20, ge=2)
+    solve_every: int = Field(20, ge=1)  # pairs between solves
+
+
 class VioConfig(StrictModel):
     """Everything the estimator needs: the camera mount, the IMU noise and each component's options."""
 
@@ -124,6 +159,7 @@ class VioConfig(StrictModel):
     keyframes: KeyframeOptions = KeyframeOptions()
     backend: BackendOptions = BackendOptions()
     init: InitOptions = InitOptions()
+    calibration: CalibrationOptions = CalibrationOptions()
 
     @field_validator("T_body_camera")
     @classmethod
@@ -162,7 +198,9 @@ class VioConfig(StrictModel):
                     imu[key] = float(y[key])
                 except (TypeError, ValueError):
                     raise ConfigError(f"{reader.root}/imu0/sensor.yaml: {key} {y[key]!r} is not a number") from None
-        data: dict[str, Any] = {"T_body_camera": reader.T_BS("cam0").tolist(), "imu": imu}
+        data: dict[str, Any] = {"T_body_camera": reader.T_BS("cam0").tolist(), "imu": imu,
+                                "calibration": camera_calibration_prior(reader.sensor_yaml("cam0"),
+                                                                        f"{reader.root}/cam0/sensor.yaml")}
         for key, value in overrides.items():
             if isinstance(value, dict) and isinstance(data.get(key), dict):
                 data[key] = {**data[key], **value}
@@ -172,3 +210,22 @@ class VioConfig(StrictModel):
         if overrides_source is not None:
             return validate_merged(cls, data, overrides, source, overrides_source)
         return validate(cls, data, source)
+
+
+def camera_calibration_prior(cam0: dict[str, Any], source: str) -> dict[str, Any]:
+    """The `CalibrationOptions` keys a cam0 `sensor.yaml` states: its time shift and its shutter."""
+    out: dict[str, Any] = {}
+    for key, name in (("timeshift_cam_imu", "written_timeshift_s"), ("line_delay_s", "line_delay_s")):
+        if key in cam0:
+            try:
+                out[name] = float(cam0[key])
+            except (TypeError, ValueError):
+                raise ConfigError(f"{source}: {key} {cam0[key]!r} is not a number") from None
+    shutter = cam0.get("shutter", "global")
+    if shutter not in ("global", "rolling"):
+        raise ConfigError(f"{source}: shutter {shutter!r} is neither global nor rolling")
+    if shutter == "global":
+        out.pop("line_delay_s", None)
+    elif "line_delay_s" not in out:
+        raise ConfigError(f"{source}: shutter: rolling needs line_delay_s (one row's readout time [s])")
+    return out

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from skytwin.core.errors import VioError
 from skytwin.core.measurements import ImuSample, PoseEstimate
+from skytwin.vio.calibration import OnlineCalibration
 from skytwin.vio.estimator import Vio, VioStats
 from skytwin.vio.options import VioConfig
 
@@ -26,6 +27,7 @@ class VioRun:
     wall_s: float
     duration_s: float
     timing: dict[str, float] = field(default_factory=dict)
+    calibration: OnlineCalibration | None = None  #: the online calibration, its `history` in time order
 
     @property
     def real_time_factor(self) -> float:
@@ -96,4 +98,4 @@ def run_dataset(path: str | Path, config: VioConfig | None = None, mode: str | N
     span = (imu[-1].t - imu[0].t) if imu else 0.0
     timing = dict(vio.stats.time_s)
     timing["read_png"] = t_read
-    return VioRun(estimates, vio.smoothed(), vio.stats, wall, span, timing)
+    return VioRun(estimates, vio.smoothed(), vio.stats, wall, span, timing, vio.calibration)

@@ -10,7 +10,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "vio", help="visual-inertial odometry over a dataset (ORB + GTSAM fixed-lag smoother)",
         description="Run the tightly coupled VIO over an EuRoC-style dataset (mav0/cam0 + depth0 + imu0). "
         "--out gets the causal estimate (TUM: body pose in a gravity-aligned world frame, origin and yaw of the "
-        "first keyframe), one row per keyframe from start to end, and OUT.cov.csv beside it. Never reads truth.",
+        "first keyframe), one row per keyframe from start to end, and OUT.cov.csv beside it; with the online "
+        "calibration switched on (--config: calibration: {time_offset: true, extrinsic_rotation: true}) also "
+        "OUT.calibration.csv, one row per solve. Never reads truth.",
     )
     parser.add_argument("dataset", metavar="DATASET", help="dataset folder (holding mav0/)")
     parser.add_argument("--out", required=True, metavar="FILE", help="causal TUM trajectory to write")
@@ -29,8 +31,10 @@ def run(args: argparse.Namespace) -> int:
     from skytwin.core.config import load_yaml
     from skytwin.core.errors import ConfigError
     from skytwin.core.measurements import PoseEstimate
+    from skytwin.io.calibration_csv import calibration_path, write_calibration_csv
     from skytwin.io.euroc import EurocReader
     from skytwin.io.trajectory import write_tum_estimates
+    from skytwin.vio.calibration import calibration_table
     from skytwin.vio.options import VioConfig
     from skytwin.vio.runner import run_dataset
 
@@ -48,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
         smoothed = [PoseEstimate(t, p, q, cov.get(round(t, 9), np.full((6, 6), np.nan)), status="smoothed")
                     for t, p, q in result.smoothed]
         write_tum_estimates(args.smoothed_out, smoothed)
+    if result.calibration is not None and result.calibration.enabled:
+        write_calibration_csv(calibration_path(args.out), *calibration_table(result.calibration))
     s = result.stats
     print(f"{args.out}: {len(result.estimates)} keyframes over {result.duration_s:.1f} s in {result.wall_s:.1f} s "
           f"(real-time factor {result.real_time_factor:.2f}); status {s.status_counts}; re-inits {s.reinits}; "
