@@ -121,3 +121,29 @@ def test_vio_never_imports_scene_vehicle_or_truth():
         for forbidden in ("skytwin.scene", "skytwin.vehicle", "skytwin.io.truth", "TruthReader",
                           "state_groundtruth", "truth/"):
             assert forbidden not in text, f"{path.name} mentions {forbidden}"
+
+
+def test_online_calibration_outputs_byte_identical_without_truth(tmp_path):
+    """On the realistic rig with the online calibration switched on, `skytwin vio` also writes
+    OUT.calibration.csv; its solves are deterministic and deleting the dataset's truth changes no byte."""
+    from skytwin.flight.generate import generate
+    from skytwin.io.calibration_csv import read_calibration_csv
+
+    data = generate("default", tmp_path / "real", duration_s=9.0, seed=7, progress=False).out
+    copy = tmp_path / "no_truth"
+    shutil.copytree(data, copy, symlinks=True)
+    shutil.rmtree(copy / "mav0" / "state_groundtruth_estimate0")
+    shutil.rmtree(copy / "truth")
+    config = tmp_path / "calibrate.yaml"
+    config.write_text("calibration: {time_offset: true, extrinsic_rotation: true, solve_every: 10}\n")
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    for dataset, out in ((data, a), (copy, b)):
+        r = _run_cli(dataset, out, "--config", str(config))
+        assert r.returncode == 0, r.stderr
+    for name in ("a.txt", "a.cov.csv", "a.calibration.csv"):
+        assert (tmp_path / name).read_bytes() == (tmp_path / name.replace("a", "b", 1)).read_bytes(), name
+    t, values, sigmas = read_calibration_csv(tmp_path / "a.calibration.csv")
+    assert len(t) >= 2 and (np.diff(t) > 0).all()
+    assert np.isfinite(values).all() and (sigmas > 0).all()
+    # the written timeshift is 0 and the prior σ 10 ms: a solve stays inside its 4-σ gate
+    assert np.abs(values[:, 0]).max() <= 0.04
