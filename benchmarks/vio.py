@@ -61,9 +61,22 @@ def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | N
     return out
 
 
-def run_vio(dataset: Path) -> dict:
+#: the VIO's camera–IMU calibration modes: `off` trusts sensor.yaml as a global-shutter camera, `row-time` (the
+#: default) adds the rolling shutter's row times from sensor.yaml, `online` also estimates the time offset and
+#: the mount rotation
+CALIBRATION_MODES = {
+    "off": {"rolling_shutter": False},
+    "row-time": {},
+    "online": {"time_offset": True, "extrinsic_rotation": True},
+}
+
+
+def run_vio(dataset: Path, calibration: str = "row-time") -> dict:
     reader = EurocReader(dataset)
-    vio = Vio(VioConfig.from_euroc(reader))
+    config = VioConfig.from_euroc(reader)
+    config = config.model_copy(update={"calibration": config.calibration.model_copy(
+        update=CALIBRATION_MODES[calibration])})
+    vio = Vio(config)
     index = reader.frame_index("cam0")
     last_t = (index[-1][0] - reader.t0_ns) / 1e9
     stream = reader.stream(include=("imu0", "cam0"))
@@ -91,7 +104,37 @@ def run_vio(dataset: Path) -> dict:
     duration = last_t - (index[0][0] - reader.t0_ns) / 1e9
     stages = {"read_png": t_read, **vio.stats.time_s}
     return {"estimates": estimates, "t_proc": t_proc, "t_read": t_read, "duration": duration, "stages": stages,
-            "rss": rss, "stats": vio.stats, "frames": n}
+            "rss": rss, "stats": vio.stats, "frames": n, "calibration": vio.calibration}
+
+
+def calibration_errors(dataset: Path, calibration, after_s: float = 30.0) -> dict | None:
+    """The written prior's and the online estimate's errors against truth/calibration.yaml (evaluation only):
+    time offset [ms] and mount rotation [deg], at the first solve ≥ `after_s` into the flight and at the end."""
+    truth = TruthReader(dataset).calibration()
+    reader = EurocReader(dataset)
+    if truth is None or not calibration.history:
+        return None
+    cam_true, cam_written = truth["cam0"], reader.sensor_yaml("cam0")
+
+    def rotation(T) -> Rotation:
+        return Rotation.from_matrix(np.asarray(T["data"] if isinstance(T, dict) else T, float).reshape(4, 4)[:3, :3])
+
+    R_true = rotation(cam_true["T_BS"])
+    shift_true = float(cam_true["timeshift_cam_imu"])
+    shift_written = float(cam_written.get("timeshift_cam_imu", 0.0))
+    t_first = calibration.history[0].t
+    out = {"prior": {"time_offset_ms": 1e3 * (shift_written - shift_true),
+                     "rotation_deg": float(np.degrees((rotation(cam_written["T_BS"]) * R_true.inv()).magnitude()))}}
+    for label, estimate in (("at_30s", next((h for h in calibration.history if h.t - t_first >= after_s), None)),
+                            ("final", calibration.history[-1])):
+        if estimate is None:
+            continue
+        out[label] = {"time_offset_ms": 1e3 * (shift_written + estimate.time_offset_s - shift_true),
+                      "time_offset_sigma_ms": 1e3 * estimate.time_offset_sigma_s,
+                      "rotation_deg": float(np.degrees((Rotation.from_matrix(estimate.R_body_camera)
+                                                        * R_true.inv()).magnitude())),
+                      "rotation_sigma_deg": float(np.degrees(np.max(estimate.rotation_sigma_rad)))}
+    return out
 
 
 def run_cv_odometry(dataset: Path, relaxed: bool = False) -> dict:
@@ -226,6 +269,10 @@ def main() -> None:
     parser.add_argument("--no-baseline", action="store_true", help="skip cv2.Odometry")
     parser.add_argument("--rig", choices=("realistic", "idealised"), default="realistic",
                         help="the default rig (calibration errors, optics, vibration) or the older idealised one")
+    parser.add_argument("--calibration", nargs="+", choices=tuple(CALIBRATION_MODES), default=["row-time"],
+                        help="the VIO's calibration modes, each run on every dataset: off (sensor.yaml, global "
+                             "shutter), row-time (the default: + rolling-shutter row times), online (+ time "
+                             "offset and mount rotation estimated)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     parser.add_argument("--stream-sim-s", type=float, default=0.0,
                         help="also fly this long in the simulator, streaming into the VIO from memory (RSS check)")
@@ -237,33 +284,37 @@ def main() -> None:
     for scenario in args.scenarios:
         for seed in args.seeds:
             dataset = ensure_dataset(args.data_dir, scenario, seed, args.duration, args.rig)
-            log.info("VIO on %s", dataset)
-            run = run_vio(dataset)
-            est = run["estimates"]
-            r = {"scenario": scenario, "seed": seed, "rig": args.rig, "duration_s": run["duration"],
-                 "frames": run["frames"],
-                 "keyframes": len(est), "status": dict(run["stats"].status_counts),
-                 "reinits": run["stats"].reinits, "skipped": dict(run["stats"].skipped)}
-            r["vio"] = score(dataset, np.array([e.t for e in est]), np.array([e.position_world for e in est]),
-                             np.array([e.quat_wxyz for e in est]))
-            r["rtf_memory"] = run["duration"] / run["t_proc"]
-            r["rtf_png"] = run["duration"] / (run["t_proc"] + run["t_read"])
-            r["ms_per_frame"] = {k: 1000.0 * v / max(run["frames"], 1) for k, v in run["stages"].items()}
-            r["rss_mb"] = run["rss"]
-            sig = [float(np.sqrt(np.trace(e.covariance[:3, :3]))) for e in est]
-            r["final_position_sigma_m"] = sig[-1]
-            if not args.no_baseline:
-                log.info("cv2.Odometry on %s", dataset)
-                base = run_cv_odometry(dataset)
-                poses = base["poses"]
-                quat = Rotation.from_matrix(poses[:, :3, :3]).as_quat()[:, [3, 0, 1, 2]]
-                r["cv_odometry"] = score(dataset, base["t"], poses[:, :3, 3], quat)
-                r["cv_odometry"]["failed_pairs"] = base["fails"]
-                r["cv_odometry"]["pairs"] = base["pairs"]
-                r["cv_odometry"]["ms_per_frame"] = 1000.0 * base["t_proc"] / max(len(base["t"]), 1)
-                r["ratio_vs_cv"] = r["vio"]["ate_aligned_m"] / r["cv_odometry"]["ate_aligned_m"]
-            results.append(r)
-            log.info("%s", json.dumps({k: v for k, v in r.items() if k != "rss_mb"}, default=str))
+            for mode in args.calibration:
+                log.info("VIO (%s calibration) on %s", mode, dataset)
+                run = run_vio(dataset, mode)
+                est = run["estimates"]
+                r = {"scenario": scenario, "seed": seed, "rig": args.rig, "calibration": mode,
+                     "duration_s": run["duration"],
+                     "frames": run["frames"],
+                     "keyframes": len(est), "status": dict(run["stats"].status_counts),
+                     "reinits": run["stats"].reinits, "skipped": dict(run["stats"].skipped)}
+                r["vio"] = score(dataset, np.array([e.t for e in est]), np.array([e.position_world for e in est]),
+                                 np.array([e.quat_wxyz for e in est]))
+                r["rtf_memory"] = run["duration"] / run["t_proc"]
+                r["rtf_png"] = run["duration"] / (run["t_proc"] + run["t_read"])
+                r["ms_per_frame"] = {k: 1000.0 * v / max(run["frames"], 1) for k, v in run["stages"].items()}
+                r["rss_mb"] = run["rss"]
+                sig = [float(np.sqrt(np.trace(e.covariance[:3, :3]))) for e in est]
+                r["final_position_sigma_m"] = sig[-1]
+                if mode == "online":
+                    r["calibration_errors"] = calibration_errors(dataset, run["calibration"])
+                if not args.no_baseline and mode == args.calibration[0]:
+                    log.info("cv2.Odometry on %s", dataset)
+                    base = run_cv_odometry(dataset)
+                    poses = base["poses"]
+                    quat = Rotation.from_matrix(poses[:, :3, :3]).as_quat()[:, [3, 0, 1, 2]]
+                    r["cv_odometry"] = score(dataset, base["t"], poses[:, :3, 3], quat)
+                    r["cv_odometry"]["failed_pairs"] = base["fails"]
+                    r["cv_odometry"]["pairs"] = base["pairs"]
+                    r["cv_odometry"]["ms_per_frame"] = 1000.0 * base["t_proc"] / max(len(base["t"]), 1)
+                    r["ratio_vs_cv"] = r["vio"]["ate_aligned_m"] / r["cv_odometry"]["ate_aligned_m"]
+                results.append(r)
+                log.info("%s", json.dumps({k: v for k, v in r.items() if k != "rss_mb"}, default=str))
     stream = None
     if args.stream_sim_s > 0:
         log.info("streaming %.0f s from the simulator into the VIO", args.stream_sim_s)
@@ -272,14 +323,14 @@ def main() -> None:
     if args.out:
         args.out.write_text(json.dumps({"datasets": results, "stream_from_simulator": stream}, indent=1,
                                        default=str))
-    print("| scenario | seed | path [m] | ATE [m] | ATE % | RPE 1 m | RPE 10 m | yaw drift [°] | cv2.Odometry ATE [m] "
-          "(failed pairs) | ratio | RTF memory | RTF PNG |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| scenario | seed | calibration | path [m] | ATE [m] | ATE % | RPE 1 m | RPE 10 m | yaw drift [°] "
+          "| cv2.Odometry ATE [m] (failed pairs) | ratio | RTF memory | RTF PNG |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         v, c = r["vio"], r.get("cv_odometry")
         base = f"{c['ate_aligned_m']:.3f} ({c['failed_pairs']}/{c['pairs']})" if c else "–"
         ratio = f"{r['ratio_vs_cv']:.3f}" if c else "–"
-        print(f"| {r['scenario']} | {r['seed']} | {v['path_m']:.0f} | {v['ate_aligned_m']:.3f} | "
+        print(f"| {r['scenario']} | {r['seed']} | {r['calibration']} | {v['path_m']:.0f} | {v['ate_aligned_m']:.3f} | "
               f"{v['ate_percent']:.3f} | {v['rpe_1m']:.3f} | {v['rpe_10m']:.3f} | {v['yaw_drift_deg']:+.2f} | "
               f"{base} | {ratio} | "
               f"{r['rtf_memory']:.2f} | {r['rtf_png']:.2f} |")
@@ -288,8 +339,12 @@ def main() -> None:
         stages = ", ".join(f"{k} {v:.1f}" for k, v in r["ms_per_frame"].items())
         rss = r["rss_mb"]
         mem = f"RSS {rss[0][1]:.0f} MB at {rss[0][0]:.0f} s → {rss[-1][1]:.0f} MB at {rss[-1][0]:.0f} s" if rss else ""
-        print(f"- {r['scenario']} s{r['seed']}: ms/frame: {stages}; {mem}; status {r['status']}; "
+        print(f"- {r['scenario']} s{r['seed']} ({r['calibration']}): ms/frame: {stages}; {mem}; status {r['status']}; "
               f"re-inits {r['reinits']}")
+        errors = r.get("calibration_errors")
+        if errors:
+            print("  calibration errors vs truth (δ [ms], rotation [°]): " + "; ".join(
+                f"{k} {e['time_offset_ms']:+.2f} ms, {e['rotation_deg']:.3f}°" for k, e in errors.items()))
     if stream:
         rss = stream["rss_mb"]
         print(f"- simulator stream {stream['duration_s']:.0f} s: VIO {stream['vio_s']:.0f} s "
