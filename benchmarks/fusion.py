@@ -85,16 +85,17 @@ def run_case(work: Path, scenario: str, seed: int, reuse: bool = False) -> dict:
         timing["generate_s"] = _run("generate", "--scenario", source, "--seed", str(seed), "--out", str(ds),
                                     "--force", "--no-progress")
         out.mkdir(exist_ok=True)
-        timing["vio_s"] = _run("vio", str(ds), "--out", str(out / "vio.txt"), "--no-progress")
+        timing["vio_s"] = _run("vio", str(ds), "--out", str(out / "vio.txt"), "--no-progress", "--force")
     failed = {}
     for mode in MODES:
         extra = [] if mode == "gps_imu" else ["--vio", str(out / "vio.txt")]
         try:
-            timing[f"{mode}_s"] = _run("fuse", str(ds), "--mode", mode, "--out", str(out / f"{mode}.txt"), *extra)
+            timing[f"{mode}_s"] = _run("fuse", str(ds), "--mode", mode, "--out", str(out / f"{mode}.txt"), *extra,
+                                       "--force")
         except SystemExit as error:  # a failed mode is a result too: report it, go on
             failed[mode] = str(error).splitlines()[-1]
     modes = [m for m in MODES if m not in failed]
-    _run("eval", str(ds), *(str(out / f"{m}.txt") for m in modes), "--out", str(out / "metrics.json"),
+    _run("eval", str(ds), *(str(out / f"{m}.txt") for m in modes), "--out", str(out / "metrics.json"), "--force",
          "--plot", str(out / "plots"))
     metrics = json.loads((out / "metrics.json").read_text())["methods"]
     truth_reader = TruthReader(ds)

@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     causal, smoothed = work / "causal.txt", work / "smoothed.txt"
     start = time.perf_counter()
     proc = subprocess.run([args.skytwin, "fuse", str(dataset), "--mode", "gps_imu", "--out", str(causal),
-                           "--smoothed-out", str(smoothed)], capture_output=True, text=True)
+                           "--smoothed-out", str(smoothed), "--force"], capture_output=True, text=True)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         print(proc.stderr, file=sys.stderr)

@@ -23,6 +23,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--allow-partial", action="store_true",
                         help="score a trajectory even when it or the truth is covered less than 90 %% "
                         "(the coverage is in metrics.json and the output flags it)")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out")
     parser.set_defaults(func=run)
     return parser
 
@@ -37,7 +38,9 @@ def run(args: argparse.Namespace) -> int:
     from skytwin.eval.coverage import MIN_COVERAGE, partial_methods
     from skytwin.eval.evaluate import evaluate
     from skytwin.eval.plot_dir import prepare_plot_dir
+    from skytwin.io.output_files import claim_output_files
 
+    claim_output_files([args.out], args.force)
     plot_dir = prepare_plot_dir(args.plot) if args.plot else None  # before anything is written
     document, results = evaluate(args.dataset, args.trajectories, parse_frames(args.frame),
                                  min_coverage=None if args.allow_partial else MIN_COVERAGE)

@@ -25,6 +25,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "(default: estimated from the log)")
     parser.add_argument("--gps-bias-tau", type=float, metavar="S",
                         help="gps_imu: correlation time of that bias [s] (default 120)")
+    parser.add_argument("--force", action="store_true", help="replace existing output files")
     parser.set_defaults(func=run)
     return parser
 
@@ -64,8 +65,11 @@ def run(args: argparse.Namespace) -> int:
 
     from skytwin.core.errors import FusionError
     from skytwin.fusion import run as fusion_run
+    from skytwin.io.output_files import claim_output_files, sidecars
     from skytwin.io.trajectory import write_tum_estimates
 
+    claim_output_files([*sidecars(args.out, ".cov.csv", ".fixes.csv"), *sidecars(args.smoothed_out, ".cov.csv")],
+                       args.force)
     if args.mode == "gps_imu":
         result = fusion_run.fuse_gps_imu(args.dataset, _gps_imu_options(args))
     else:

@@ -21,6 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         help="vio (default): camera + IMU; vo: camera only (IMU for the first attitude only)")
     parser.add_argument("--config", metavar="YAML", help="VioConfig overrides (frontend/keyframes/backend/...)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--force", action="store_true", help="replace existing output files")
     parser.set_defaults(func=run)
     return parser
 
@@ -33,11 +34,14 @@ def run(args: argparse.Namespace) -> int:
     from skytwin.core.measurements import PoseEstimate
     from skytwin.io.calibration_csv import calibration_path, write_calibration_csv
     from skytwin.io.euroc import EurocReader
+    from skytwin.io.output_files import claim_output_files, sidecars
     from skytwin.io.trajectory import write_tum_estimates
     from skytwin.vio.calibration import calibration_table
     from skytwin.vio.options import VioConfig
     from skytwin.vio.runner import run_dataset
 
+    claim_output_files([*sidecars(args.out, ".cov.csv", ".calibration.csv"),
+                        *sidecars(args.smoothed_out, ".cov.csv")], args.force)
     overrides = load_yaml(args.config) or {} if args.config else {}
     if not isinstance(overrides, dict):
         raise ConfigError(f"--config {args.config}: expected a YAML mapping, got {type(overrides).__name__}")

@@ -179,7 +179,7 @@ def test_user_set_gps_error_model_is_used_and_bad_values_are_refused(kitti40, tm
     assert result.returncode == 0, result.stderr
     assert "gps_bias_share=0.5," in result.stdout and "gps_bias_tau_s=30.0" in result.stdout
     assert "gps_model=estimated" not in result.stdout
-    bad = cli("fuse", str(kitti40), "--mode", "gps_imu", "--out", str(out), "--gps-bias-share", "1.5")
+    bad = cli("fuse", str(kitti40), "--mode", "gps_imu", "--out", str(out), "--gps-bias-share", "1.5", "--force")
     assert bad.returncode == 2 and "--gps-bias-share 1.5" in bad.stderr and "Traceback" not in bad.stderr
 
 
