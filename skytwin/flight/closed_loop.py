@@ -108,20 +108,22 @@ def takeoff_height_m() -> float:
 
 def online_estimator(rig):
     """The online GPS/VIO estimator, told what a real vehicle's estimator knows: the camera mount, the
-    IMU's datasheet noise, the receiver latency, the local declination (as a dataset's sensor.yaml files
-    say), and the launch pad (the ground at ENU height 0, from the site's survey like the origin, the body
-    resting on its box: the nominal model's height, not the truth's); never the vehicle's truth."""
+    IMU's datasheet noise, the camera's written time shift and shutter, the receiver latency, the local
+    declination (as a dataset's sensor.yaml files say), and the launch pad (the ground at ENU height 0, from
+    the site's survey like the origin, the body resting on its box: the nominal model's height, not the
+    truth's); never the vehicle's truth."""
     from skytwin.fusion.online import OnlineGpsVio
     from skytwin.fusion.options import PoseGraphOptions
-    from skytwin.vio.options import VioConfig
+    from skytwin.vio.options import VioConfig, camera_calibration_prior
 
     scenario = rig.scenario
     noise = rig.written_imu_noise()
     imu = {k: float(v) for k, v in noise.items() if k in ("gyroscope_noise_density", "accelerometer_noise_density",
                                                           "gyroscope_random_walk", "accelerometer_random_walk",
                                                           "rate_hz")}
-    vio_config = VioConfig.from_dict({"T_body_camera": rig.T_body_camera.tolist(), "imu": imu},
-                                     "closed-loop VIO config")
+    calibration = camera_calibration_prior(rig.written_camera_keys(), "closed-loop cam0 keys")
+    vio_config = VioConfig.from_dict({"T_body_camera": rig.T_body_camera.tolist(), "imu": imu,
+                                      "calibration": calibration}, "closed-loop VIO config")
     origin = {"latitude": float(scenario.origin.latitude), "longitude": float(scenario.origin.longitude),
               "altitude": float(scenario.origin.altitude)}
     return OnlineGpsVio(vio_config, origin, float(scenario.gps.latency_s),

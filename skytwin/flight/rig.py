@@ -175,12 +175,17 @@ class Rig:
             meta = replace(meta, camera_faults=faults)
         if self.scenario.legacy:
             return meta
-        shutter = self._shutter_keys()
         truth = cal.truth_yaml(self.sensors.imu.kalibr_noise(), self.camera.intrinsics if self.camera else None,
-                               shutter)
+                               self._shutter_keys())
         return replace(meta, T_body_camera_true=cal.T_body_camera_true, calibration_truth=truth, wind=True,
-                       camera_extra={"timeshift_cam_imu": float(cal.timeshift_written_s), **shutter},
-                       imu_extra=cal.imu_keys(cal.imu_written))
+                       camera_extra=self.written_camera_keys(), imu_extra=cal.imu_keys(cal.imu_written))
+
+    def written_camera_keys(self) -> dict:
+        """cam0 `sensor.yaml`'s timing keys as written (the calibration tool's time shift, the shutter): what an
+        online estimator is told, as an offline one reads it. Empty for the older data."""
+        if self.scenario.legacy:
+            return {}
+        return {"timeshift_cam_imu": float(self.calibration.timeshift_written_s), **self._shutter_keys()}
 
     def _shutter_keys(self) -> dict:
         """cam0's `shutter` (and `line_delay_s`, the readout delay of one row, the middle row at the stamp)."""

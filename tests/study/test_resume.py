@@ -14,6 +14,7 @@ from study_helpers import InlineExecutor, write_fake_run
 import skytwin.batch.executors
 import skytwin.study.runner as runner
 from skytwin.core.errors import ConfigError, StudyError
+from skytwin.io.sensor_yaml import dump_yaml
 from skytwin.study.cell import CellJob, cell_folder, run_cell
 from skytwin.study.spec import CellPlan
 
@@ -38,7 +39,8 @@ class FakeCells:
         root = Path(job.out_root)
         staging = root / ".work" / f"{plan.label}.seed_{plan.seed}.attempt{job.attempt}"
         staging.mkdir(parents=True)
-        (staging / "scenario.yaml").write_text(json.dumps(plan.scenario))
+        (staging / "scenario.yaml").write_text(dump_yaml(plan.scenario))  # as run_cell writes it: YAML, not JSON
+        # (PyYAML reads JSON's 4e-06 back as a string)
         write_fake_run(staging / "run", plan.seed)
         if job.attempt <= self.fail.get(plan.seed, 0):
             shutil.rmtree(staging)
