@@ -47,7 +47,8 @@ def rss_mb() -> float:
 
 
 def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | None, rig: str = "realistic") -> Path:
-    """The dataset of `scenario` at `seed`; `rig` `idealised` = `calibration: perfect` + `sensor_realism: off`."""
+    """The dataset of `scenario` at `seed`; `rig` `idealised` = `calibration: perfect` + `sensor_realism: off`,
+    `perfect-calibration` = `calibration: perfect` with the realistic sensors (rolling shutter, lens, vibration)."""
     out = data_dir / (f"{scenario}_s{seed}" + ("" if duration is None else f"_{duration:g}") + f"_{rig}")
     if not (out / "mav0" / "cam0" / "data.csv").is_file():
         from skytwin.core.scenario import CalibrationConfig, load_scenario
@@ -56,17 +57,20 @@ def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | N
         s = load_scenario(scenario)
         if rig == "idealised":
             s = s.model_copy(update={"calibration": CalibrationConfig(perfect=True), "sensor_realism": "off"})
+        elif rig == "perfect-calibration":
+            s = s.model_copy(update={"calibration": CalibrationConfig(perfect=True)})
         log.info("generating %s", out)
         generate(s, out, duration_s=duration, seed=seed, progress=False, force=out.exists())
     return out
 
 
 #: the VIO's camera–IMU calibration modes: `off` trusts sensor.yaml as a global-shutter camera, `row-time` (the
-#: default) adds the rolling shutter's row times from sensor.yaml, `online` also estimates the time offset and
-#: the mount rotation
+#: default) adds the rolling shutter's row times from sensor.yaml, `time-offset` also estimates the camera–IMU
+#: time offset, `online` the time offset and the mount rotation
 CALIBRATION_MODES = {
     "off": {"rolling_shutter": False},
     "row-time": {},
+    "time-offset": {"time_offset": True},
     "online": {"time_offset": True, "extrinsic_rotation": True},
 }
 
@@ -267,12 +271,13 @@ def main() -> None:
     parser.add_argument("--duration", type=float, help="truncate the scenarios [s] (default: full length)")
     parser.add_argument("--data-dir", type=Path, default=Path("/tmp/skytwin-bench-vio"))
     parser.add_argument("--no-baseline", action="store_true", help="skip cv2.Odometry")
-    parser.add_argument("--rig", choices=("realistic", "idealised"), default="realistic",
-                        help="the default rig (calibration errors, optics, vibration) or the older idealised one")
+    parser.add_argument("--rig", choices=("realistic", "perfect-calibration", "idealised"), default="realistic",
+                        help="the default rig (calibration errors, optics, vibration), the same sensors with a "
+                             "perfect calibration, or the older idealised rig")
     parser.add_argument("--calibration", nargs="+", choices=tuple(CALIBRATION_MODES), default=["row-time"],
                         help="the VIO's calibration modes, each run on every dataset: off (sensor.yaml, global "
-                             "shutter), row-time (the default: + rolling-shutter row times), online (+ time "
-                             "offset and mount rotation estimated)")
+                             "shutter), row-time (the default: + rolling-shutter row times), time-offset (+ the "
+                             "time offset estimated), online (+ time offset and mount rotation estimated)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     parser.add_argument("--stream-sim-s", type=float, default=0.0,
                         help="also fly this long in the simulator, streaming into the VIO from memory (RSS check)")
@@ -301,7 +306,7 @@ def main() -> None:
                 r["rss_mb"] = run["rss"]
                 sig = [float(np.sqrt(np.trace(e.covariance[:3, :3]))) for e in est]
                 r["final_position_sigma_m"] = sig[-1]
-                if mode == "online":
+                if CALIBRATION_MODES[mode].get("time_offset") or CALIBRATION_MODES[mode].get("extrinsic_rotation"):
                     r["calibration_errors"] = calibration_errors(dataset, run["calibration"])
                 if not args.no_baseline and mode == args.calibration[0]:
                     log.info("cv2.Odometry on %s", dataset)
