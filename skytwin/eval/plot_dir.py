@@ -8,18 +8,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from skytwin.core.errors import EvalError
-from skytwin.io.marker import write_marker
+from skytwin.core.errors import DatasetError, EvalError
+from skytwin.io.marker import make_output_dir
 
 
 def prepare_plot_dir(folder: str | Path) -> Path:
     """Create `folder` (parents too) if needed, marking a new one as skytwin's; EvalError if impossible."""
-    folder = Path(folder)
-    existed = folder.is_dir()
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise EvalError(f"--plot {folder}: cannot create the folder ({error.strerror or error})") from None
-    if not existed:
-        write_marker(folder, "eval-plots")
-    return folder
+        return make_output_dir(folder, "eval-plots")
+    except DatasetError as error:
+        raise EvalError(f"--plot {error}") from None
