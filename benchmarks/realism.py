@@ -108,11 +108,11 @@ def imu_part(hours: float, seed: int) -> dict:
 def depth_part(seed: int) -> dict:
     """σZ [mm] of the stereo depth model at 2 m and 5 m over flat ground, against Z²·σ_sub/(f_d·B)."""
     from skytwin.render import RgbdCamera
-    from skytwin.render.depth_noise import DepthNoiseParams
+    from skytwin.render.depth_noise import REALISTIC_DEPTH
     from skytwin.scene.playground import build_playground
 
-    p = DepthNoiseParams()
-    camera = RgbdCamera(effects="default", seed=seed, playground=build_playground(0))
+    p = REALISTIC_DEPTH  # the dataset's `sensor_realism: on` depth: correlated noise, grazing dropout, flying pixels
+    camera = RgbdCamera(effects="default", seed=seed, playground=build_playground(0), depth_params=p)
     rows, heights = [], []
     try:
         for height_m in (2.0, 5.0):

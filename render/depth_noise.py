@@ -6,6 +6,14 @@ the depth error grows as σZ = Z²·σ_sub/(f_d·B). f_d is the *depth imager's*
 Dropouts: pixels the right imager cannot see (occlusion shadows beside depth discontinuities,
 whose width is the disparity jump), dark low-texture surfaces, and out-of-range depth.
 Output is uint16 in 1/`depth_scale` metres (1000 per metre), 0 = invalid.
+
+Three effects of block-matching stereo are off by default (the older data) and on with the dataset's
+`sensor_realism: on` (`REALISTIC_DEPTH`):
+- the disparity error is spatially correlated (neighbouring pixels share most of their matching window),
+  at the same per-pixel σ_sub, and independent from frame to frame;
+- surfaces seen at grazing incidence drop out (their texture is smeared along the epipolar line);
+- flying pixels: at a depth edge the matching window straddles both surfaces, so some edge pixels take a
+  depth between the two.
 """
 
 from __future__ import annotations
@@ -28,6 +36,20 @@ class DepthNoiseParams:
     dark_dropout: float = 0.7  # probability of losing a dark pixel
     speckle_dropout: float = 0.002  # random isolated holes
     depth_scale: float = 1000.0  # units per metre (RealSense-native)
+    correlation_px: float = 0.0  # Gaussian σ [px] of the disparity error's spatial correlation (0: white)
+    grazing_start_deg: float = 90.0  # incidence angle where dropout starts (90: never) ...
+    grazing_full_deg: float = 90.0  # ... and where every pixel is lost (linear in between)
+    flying_pixel_fraction: float = 0.0  # share of depth-edge pixels that take a depth between the surfaces
+    edge_jump_fraction: float = 0.1  # a 3×3 neighbourhood whose depth spans more than this × its nearest is an edge
+
+    @property
+    def realistic_extras(self) -> bool:
+        return self.correlation_px > 0 or self.grazing_start_deg < 90.0 or self.flying_pixel_fraction > 0
+
+
+#: a D435 at its default preset: a ~7×7 matching window, dropout past 75–88° incidence, half the edge pixels flying
+REALISTIC_DEPTH = DepthNoiseParams(correlation_px=1.5, grazing_start_deg=75.0, grazing_full_deg=88.0,
+                                   flying_pixel_fraction=0.5)
 
 
 class DepthSensor:
@@ -40,6 +62,7 @@ class DepthSensor:
         self._rng = np.random.default_rng([seed, 0xDE97])
         # disparity at colour resolution: shadows are measured in colour pixels
         self._fb_color = focal_color_px * self.params.baseline_m
+        self._focal_color = float(focal_color_px)
         self._noise = np.empty((height, width), np.float32)
         self._uniform = np.empty((height, width), np.uint16)
 
@@ -51,11 +74,16 @@ class DepthSensor:
             valid = cv2.inRange(z, p.min_depth_m, p.max_depth_m)
             return np.where(valid > 0, z * np.float32(p.depth_scale) + np.float32(0.5), 0).astype(np.uint16)
         fb = np.float32(p.focal_depth_px * p.baseline_m)
+        cv2.setRNGSeed(int(self._rng.integers(0, 2**31 - 1)))
+        if p.flying_pixel_fraction > 0:
+            z = self._flying_pixels(z)
         with np.errstate(divide="ignore"):
             disparity = fb / z  # inf where there is no surface; such pixels never become valid
-        cv2.setRNGSeed(int(self._rng.integers(0, 2**31 - 1)))
         cv2.randn(self._noise, 0.0, p.subpixel_sigma_px)
-        disparity += self._noise
+        if p.correlation_px > 0:
+            disparity += self._correlate(self._noise)
+        else:
+            disparity += self._noise
         inv_step = np.float32(1.0 / p.subpixel_step_px)
         disparity *= inv_step
         np.rint(disparity, out=disparity)
@@ -71,10 +99,54 @@ class DepthSensor:
             dark = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) < p.dark_threshold
             cv2.randu(self._uniform, 0, 65536)
             valid[dark & (self._uniform < int(p.dark_dropout * 65536))] = 0
+        if p.grazing_start_deg < 90.0:
+            cv2.randu(self._uniform, 0, 65536)
+            valid[self._uniform < self._grazing_dropout(depth_m.astype(np.float32, copy=False)) * 65536] = 0
         noisy *= np.float32(p.depth_scale)
         noisy += np.float32(0.5)
         noisy[valid == 0] = 0.0
         return noisy.astype(np.uint16)
+
+    def _correlate(self, noise: np.ndarray) -> np.ndarray:
+        """White noise blurred by a Gaussian of `correlation_px`, rescaled so each pixel keeps its σ."""
+        sigma = self.params.correlation_px
+        size = 2 * int(np.ceil(3 * sigma)) + 1
+        kernel = cv2.getGaussianKernel(size, sigma).ravel()
+        gain = np.float32(1.0 / float(np.sum(kernel**2)))  # 2-D: Σk² = (Σk₁²)², so σ scales by Σk₁²
+        return cv2.GaussianBlur(noise, (size, size), sigma, borderType=cv2.BORDER_REFLECT) * gain
+
+    def _grazing_dropout(self, z: np.ndarray) -> np.ndarray:
+        """Per-pixel dropout probability from the incidence angle of the viewing ray on the surface.
+
+        With P(u, v) = z·(x, y, 1), x = (u − cx)/f, the surface normal is ∝ (−z_u, −z_v, x·z_u + y·z_v + z/f)
+        and its dot product with the ray (x, y, 1) is z/f (per pixel, z_u = ∂z/∂u)."""
+        p = self.params
+        h, w = z.shape
+        f = self._focal_color
+        z_u = cv2.Sobel(z, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+        z_v = cv2.Sobel(z, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+        x = ((np.arange(w, dtype=np.float32) - (w - 1) / 2) / f)[None, :]
+        y = ((np.arange(h, dtype=np.float32) - (h - 1) / 2) / f)[:, None]
+        n_z = x * z_u + y * z_v + z / f
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = (z / f) / np.sqrt((z_u**2 + z_v**2 + n_z**2) * (x**2 + y**2 + 1.0))
+        angle = np.degrees(np.arccos(np.clip(np.nan_to_num(cos, nan=1.0), 0.0, 1.0)))
+        ramp = max(p.grazing_full_deg - p.grazing_start_deg, 1e-6)
+        return np.clip((angle - p.grazing_start_deg) / ramp, 0.0, 1.0).astype(np.float32)
+
+    def _flying_pixels(self, z: np.ndarray) -> np.ndarray:
+        """A share of the pixels at a depth edge take a depth uniformly between the nearest and the farthest
+        surface of their 3×3 neighbourhood (edges against the sky, depth 0, keep their depth)."""
+        p = self.params
+        near = cv2.erode(z, np.ones((3, 3), np.uint8))
+        far = cv2.dilate(z, np.ones((3, 3), np.uint8))
+        edge = (near > 0) & (far - near > p.edge_jump_fraction * near)
+        cv2.randu(self._uniform, 0, 65536)
+        flying = edge & (self._uniform < int(p.flying_pixel_fraction * 65536))
+        mix = self._rng.random(int(flying.sum()), dtype=np.float32)
+        out = z.copy()
+        out[flying] = near[flying] + mix * (far[flying] - near[flying])
+        return out
 
     def _occlusion_shadow(self, z: np.ndarray) -> np.ndarray:
         """Background pixels left of a foreground edge, which the right imager cannot see.

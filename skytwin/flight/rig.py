@@ -134,6 +134,7 @@ class Rig:
 
     def _make_camera(self, effect_params):
         from skytwin.render.camera import RgbdCamera
+        from skytwin.render.depth_noise import REALISTIC_DEPTH
         from skytwin.render.effects import DEFAULT_EFFECTS, EffectParams
 
         s = self.scenario
@@ -146,8 +147,9 @@ class Rig:
         if s.sensor_realism == "on":
             effect_params = replace(effect_params or EffectParams(),
                                     line_readout_s=ROLLING_SHUTTER_READOUT_S / s.camera.resolution[1])
+        depth_params = REALISTIC_DEPTH if s.sensor_realism == "on" else None  # correlated, grazing, flying pixels
         rgbd = RgbdCamera(self.calibration.intrinsics_true, effects=effects, seed=int(s.rng("cam0").integers(2**31)),
-                          playground=self.playground, effect_params=effect_params)
+                          playground=self.playground, effect_params=effect_params, depth_params=depth_params)
         rgbd.render_raw = _timed(rgbd.render_raw, self.stages, "render")  # splits GL from the effects
         if "rolling_shutter" in rgbd.effects:
             self.calibration = replace(self.calibration, line_delay_s=float(rgbd.effect_params.line_readout_s))
