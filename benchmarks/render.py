@@ -5,8 +5,8 @@ run, on the same GL backend. One line per variant with its fps and ms/frame, the
 name. Reproduce with:  .venv/bin/python benchmarks/render.py [--frames N]
 
 (a) ours, the dataset's default effects (`sensor_realism: on`: the renderer's default set plus a 25-ms
-    rolling shutter and the Brown–Conrady lens), pipelined (`render_async`: GL frame k+1 while effects of
-    frame k run)
+    rolling shutter and the Brown–Conrady lens, and the depth's block-matching artefacts), pipelined
+    (`render_async`: GL frame k+1 while effects of frame k run)
 (a0) ours, the renderer's default set only (the older datasets), pipelined
 (a1) the same, synchronous `render` (one frame's latency)
 (b) ours, all effects (pipelined)   (c) ours, raw RGB-D (no effects, no depth noise)
@@ -215,14 +215,16 @@ def main() -> None:
           f"{playground.triangle_count} triangles; {len(poses)} poses along the demo path")
     results: dict[str, float] = {}
     from skytwin.flight.rig import REALISM_EFFECTS, ROLLING_SHUTTER_READOUT_S
+    from skytwin.render.depth_noise import REALISTIC_DEPTH
     from skytwin.render.effects import DEFAULT_EFFECTS, EffectParams
 
     realism = EffectParams(line_readout_s=ROLLING_SHUTTER_READOUT_S / K.height)
-    for key, label, effects, params in (
-            ("a", "ours, dataset defaults, pipelined", [*DEFAULT_EFFECTS, *REALISM_EFFECTS], realism),
-            ("a0", "ours, renderer defaults, pipelined", "default", None),
-            ("b", "ours, all effects, pipelined", "all", realism)):
-        with RgbdCamera(effects=effects, seed=0, playground=playground, effect_params=params) as camera:
+    for key, label, effects, params, depth in (
+            ("a", "ours, dataset defaults, pipelined", [*DEFAULT_EFFECTS, *REALISM_EFFECTS], realism, REALISTIC_DEPTH),
+            ("a0", "ours, renderer defaults, pipelined", "default", None, None),
+            ("b", "ours, all effects, pipelined", "all", realism, REALISTIC_DEPTH)):
+        with RgbdCamera(effects=effects, seed=0, playground=playground, effect_params=params,
+                        depth_params=depth) as camera:
             wall, cpu = time_pipelined(camera, poses, MOTION)
         results[key] = wall
         print(f"({key}) {label:34s} {1 / wall:7.1f} fps  {1000 * wall:7.1f} ms/frame  "
