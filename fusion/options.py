@@ -11,6 +11,12 @@ from pydantic import Field
 
 from skytwin.core.config import StrictModel
 
+#: a generic single-frequency receiver's error split, for every fuser that is not told its own: the share of
+#: the reported eph²/epv² that is a slow error, and that error's correlation time [s]. Figures of the
+#: receiver class (most of the error atmospheric and orbital, correlated over minutes), never a simulator's.
+GENERIC_GPS_BIAS_SHARE = 0.75
+GENERIC_GPS_BIAS_TAU_S = 120.0
+
 
 class GpsImuOptions(StrictModel):
     """`gps_imu`: CombinedImuFactor between keyframes at the GPS fixes, GPS factor on each, ISAM2.
@@ -48,8 +54,8 @@ class GpsImuOptions(StrictModel):
     gps_model_min_fixes: int = Field(20, ge=3)  # fewer fixes in it: `gps_bias_fraction` is used
     gps_bias_share_min: float = Field(0.05, gt=0.0, lt=1.0)  # clip of the estimated share
     gps_bias_share_max: float = Field(0.95, gt=0.0, lt=1.0)
-    gps_bias_fraction: float = Field(0.75, gt=0.0, lt=1.0)  # share of eph²/epv² that is the slow bias
-    gps_bias_tau_s: float = Field(120.0, gt=0.0)  # its correlation time [s]
+    gps_bias_fraction: float = Field(GENERIC_GPS_BIAS_SHARE, gt=0.0, lt=1.0)  # share of eph²/epv² that is slow
+    gps_bias_tau_s: float = Field(GENERIC_GPS_BIAS_TAU_S, gt=0.0)  # its correlation time [s]
     smoother_max_iterations: int = Field(30, ge=1)  # LM iterations of the final whole-log smoothing
 
 
@@ -77,8 +83,8 @@ class PoseGraphOptions(StrictModel):
     align_min_baseline_m: float = Field(5.0, gt=0.0)  # horizontal travel before the first 4-DoF alignment
     align_min_fixes: int = Field(4, ge=2)
     gps_bias_model: bool = True  # GPS error as Gauss–Markov bias + white (robust mode only; naive is white)
-    gps_bias_fraction: float = Field(0.9, gt=0.0, lt=1.0)  # share of eph²/epv² that is the slow bias
-    gps_bias_tau_s: float = Field(60.0, gt=0.0)  # its correlation time [s]
+    gps_bias_fraction: float = Field(GENERIC_GPS_BIAS_SHARE, gt=0.0, lt=1.0)  # share of eph²/epv² that is slow
+    gps_bias_tau_s: float = Field(GENERIC_GPS_BIAS_TAU_S, gt=0.0)  # its correlation time [s]
     huber_k: float = Field(1.5, gt=0.0)  # Huber threshold on the whitened GPS residual
     gate_chi2_p: float = Field(0.999, gt=0.5, lt=1.0)  # χ²(3) gate probability
     cusum_k: float = Field(0.5, ge=0.0)  # CUSUM allowance, in σ of the normalised innovation

@@ -22,7 +22,8 @@ has arrived (t_f + latency) and the VIO keyframe after t_f exists. Output (causa
 
 Robust mode (`gps_vo_imu`) models the GPS error as a Gauss–Markov bias plus white noise (the usual
 single-frequency receiver model: `gps_bias_fraction` of eph²/epv² is a bias with correlation time
-`gps_bias_tau_s`), one bias state G_j per used fix, so the slow GPS error is not averaged away as if it
+`gps_bias_tau_s`; by default a generic receiver's figures, the same as `gps_imu`'s, not the simulator's),
+one bias state G_j per used fix, so the slow GPS error is not averaged away as if it
 were white and the covariance stays honest. It also adds the Huber kernel on GPS factors, a χ² gate on
 each fix's innovation (ν, S = J P Jᵀ + R with P the joint marginal of A, X_k and the bias), and a CUSUM
 on the normalised innovations of the fixes that passed it. A CUSUM alarm puts the GPS into a fault

@@ -15,7 +15,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "never reruns a finished cell; failed cells are retried, then reported (exit code 1).",
     )
     parser.add_argument("spec", metavar="SPEC", help="study spec YAML, or a shipped spec name (smoke, paper-quick, "
-                        "paper)")
+                        "paper, lifecycle, mismatch)")
     parser.add_argument("--out", required=True, metavar="DIR", help="study folder (created, or resumed)")
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="local processes (default) or Ray tasks")

@@ -142,6 +142,9 @@ class GpsConfig(StrictModel):
     vertical_sigma_m: float = Field(3.6, gt=0.0)  # 1-σ vertical in open sky
     white_fraction: float = Field(0.1, ge=0.0, le=1.0)  # share of the variance that is white
     bias_tau_s: float = Field(60.0, gt=0.0)  # Gauss–Markov correlation time of the slow error
+    #: reported eph/epv ÷ the true 1-σ: 1 for a receiver that knows its error; 0.5 one whose errors are twice
+    #: what it says (an estimator-mismatch experiment)
+    reported_sigma_scale: float = Field(1.0, gt=0.0, le=10.0)
     num_satellites: int = Field(14, ge=4, le=40)  # satellites above the elevation mask in open sky
     elevation_mask_deg: float = Field(10.0, ge=0.0, le=45.0)
     min_sats_3d: int = Field(4, ge=4)

@@ -32,3 +32,24 @@ def test_importing_the_fusers_loads_no_simulator_module():
             f"bad = [m for m in sys.modules if m.startswith({simulator!r})]; print(bad); assert not bad")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_fusers_gps_error_model_is_not_the_generators():
+    """Every fuser's default GPS error split is a generic receiver's, shared, and never the simulator's own
+    constants (an estimator handed the generator's noise model would be scored on an inverse crime)."""
+    from skytwin.core.scenario import GpsConfig
+    from skytwin.core.twin_ekf_options import TwinEkfOptions
+    from skytwin.fusion.options import (
+        GENERIC_GPS_BIAS_SHARE,
+        GENERIC_GPS_BIAS_TAU_S,
+        GpsImuOptions,
+        PoseGraphOptions,
+    )
+
+    generator = GpsConfig()
+    for options in (GpsImuOptions(), PoseGraphOptions()):
+        assert (options.gps_bias_fraction, options.gps_bias_tau_s) == (GENERIC_GPS_BIAS_SHARE, GENERIC_GPS_BIAS_TAU_S)
+    twin = TwinEkfOptions()
+    for share, tau in ((GENERIC_GPS_BIAS_SHARE, GENERIC_GPS_BIAS_TAU_S),
+                       (1.0 - twin.gps_white_fraction, twin.gps_bias_tau_s)):
+        assert share != 1.0 - generator.white_fraction and tau != generator.bias_tau_s

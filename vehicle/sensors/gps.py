@@ -7,7 +7,8 @@ the variance, and kh = HDOP/HDOP_open, kv = VDOP/VDOP_open the dilution relative
 constellation seen in open sky. So in open sky the per-axis 1-σ is exactly `horizontal_sigma_m` /
 `vertical_sigma_m` (defaults from the u-blox NEO-M8 data sheet, see skytwin.core.scenario), and near
 buildings, where walls hide satellites, HDOP, the error and the reported eph grow together.
-Reported eph/epv are these 1-σ per-axis values; faults are added on top and NOT reflected in them.
+Reported eph/epv are these 1-σ per-axis values (× `reported_sigma_scale`, 1 by default); faults are added
+on top and NOT reflected in them.
 
 With `quality` (a `GpsQuality`, `sensor_realism: on`), the sky is no longer normalised away and the
 receiver no longer knows its own error:
@@ -169,7 +170,8 @@ class GpsModel:
         eph = c.horizontal_sigma_m * kh * multipath
         epv = c.vertical_sigma_m * kv * multipath
         error = unit * np.array([eph, eph, epv]) if self._noise else np.zeros(3)
-        eph, epv = eph * estimate, epv * estimate  # what the receiver reports
+        scale = estimate * c.reported_sigma_scale
+        eph, epv = eph * scale, epv * scale  # what the receiver reports
         self.last_error_enu = error
         measured = p + error + self.fault_offset(t)
         lat, lon, alt = pymap3d.enu2geodetic(

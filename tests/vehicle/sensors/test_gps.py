@@ -106,3 +106,14 @@ def test_same_seed_same_fixes():
     a = [GpsModel(GpsConfig(), origin, stream_rng(5, "gps0")).fix(_state(float(k))) for k in range(3)]
     b = [GpsModel(GpsConfig(), origin, stream_rng(5, "gps0")).fix(_state(float(k))) for k in range(3)]
     assert a == b
+
+
+def test_reported_sigma_scale_changes_what_the_receiver_says_not_its_error():
+    origin = Origin()
+    honest = GpsModel(GpsConfig(), origin, stream_rng(5, "gps0"))
+    modest = GpsModel(GpsConfig(reported_sigma_scale=0.5), origin, stream_rng(5, "gps0"))
+    err_a, eph_a, epv_a = _errors(honest, origin, 50)
+    err_b, eph_b, epv_b = _errors(modest, origin, 50)
+    np.testing.assert_allclose(err_b, err_a, atol=1e-6)
+    np.testing.assert_allclose(eph_b, 0.5 * eph_a)
+    np.testing.assert_allclose(epv_b, 0.5 * epv_a)
