@@ -198,6 +198,19 @@ def orb_part(seed: int) -> dict:
     return {"frames": frames, "rows": rows}
 
 
+def timed(wall: dict, name: str, part, *args):
+    """Run one part, its wall time [s] into `wall[name]`."""
+    t0 = time.perf_counter()
+    out = part(*args)
+    wall[name] = time.perf_counter() - t0
+    return out
+
+
+def print_rows(rows: list[dict]) -> None:
+    for r in rows:
+        print(f"  {r['quantity']}: {r['measured']} (target {r['target']}: {'met' if r['met'] else 'not met'})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--imu-hours", type=float, default=2.0, help="static IMU log length [h] (≥ 2 for the floor)")
@@ -208,9 +221,7 @@ def main() -> None:
     results: dict = {"seed": args.seed, "gl_backend": BACKEND}
     wall: dict[str, float] = {}
 
-    t0 = time.perf_counter()
-    imu = results["imu"] = imu_part(args.imu_hours, args.seed)
-    wall["imu"] = time.perf_counter() - t0
+    imu = results["imu"] = timed(wall, "imu", imu_part, args.imu_hours, args.seed)
     print(f"IMU: {imu['hours']:g} h static at {imu['rate_hz']:g} Hz ({imu['samples']} samples), {wall['imu']:.1f} s")
     print(f"  convention: {imu['convention']}")
     for a in imu["axes"]:
@@ -218,31 +229,23 @@ def main() -> None:
               f"at τ {a['tau_floor_s']:.0f} s → B {a['floor'] / BIAS_INSTABILITY_FLOOR:.4g} "
               f"(configured {a['bias_instability']:.4g}); raw curve minimum {a['curve_min']:.4g} "
               f"at τ {a['tau_curve_min_s']:.0f} s")
-    for r in imu["rows"]:
-        print(f"  {r['quantity']}: {r['measured']} (target {r['target']}: {'met' if r['met'] else 'not met'})")
+    print_rows(imu["rows"])
 
-    t0 = time.perf_counter()
-    depth = results["depth"] = depth_part(args.seed)
-    wall["depth"] = time.perf_counter() - t0
+    depth = results["depth"] = timed(wall, "depth", depth_part, args.seed)
     print(f"Depth: σ_sub {depth['subpixel_sigma_px']} px, f_d {depth['focal_depth_px']:g} px, "
           f"B {depth['baseline_m']} m, {wall['depth']:.1f} s")
     for h, r in zip(depth["heights"], depth["rows"], strict=True):
         print(f"  {h['height_m']:g} m: σZ {h['sigma_mm']:.2f} mm against {h['formula_mm']:.2f} mm "
               f"(mean error {h['bias_mm']:+.2f} mm, {h['pixels']} pixels): {'met' if r['met'] else 'not met'}")
 
-    t0 = time.perf_counter()
-    gps = results["gps"] = gps_part(args.gps_hours, args.seed)
-    wall["gps"] = time.perf_counter() - t0
+    gps = results["gps"] = timed(wall, "gps", gps_part, args.gps_hours, args.seed)
     print(f"GPS: {gps['hours']:g} h, {gps['fixes']} fixes, {wall['gps']:.1f} s")
     print(f"  mean NEES {gps['nees_mean']:.3f} = {gps['nees_over_3']:.3f} × 3; eph {gps['eph_min_m']:.2f}–"
           f"{gps['eph_max_m']:.2f} m (mean {gps['eph_mean_m']:.2f}, std {gps['eph_std_m']:.2f}); "
           f"epv mean {gps['epv_mean_m']:.2f} m")
-    for r in gps["rows"]:
-        print(f"  {r['quantity']}: {r['measured']} (target {r['target']}: {'met' if r['met'] else 'not met'})")
+    print_rows(gps["rows"])
 
-    t0 = time.perf_counter()
-    orb = results["orb"] = orb_part(args.seed)
-    wall["orb"] = time.perf_counter() - t0
+    orb = results["orb"] = timed(wall, "orb", orb_part, args.seed)
     print(f"ORB: {len(orb['frames'])} frames, {wall['orb']:.1f} s")
     for f in orb["frames"]:
         print(f"  {f['spot']} at {f['height_m']:g} m: {f['features']} features over {f['cells']} of 16 cells")
