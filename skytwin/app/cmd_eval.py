@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     from skytwin.eval.coverage import MIN_COVERAGE, partial_methods
     from skytwin.eval.evaluate import evaluate
     from skytwin.eval.plot_dir import prepare_plot_dir
+    from skytwin.io.atomic import write_text_atomic
     from skytwin.io.output_files import claim_output_files
 
     claim_output_files([args.out], args.force)
@@ -48,10 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if partial:
         document["partial_methods"] = partial
     out = Path(args.out)
-    try:
-        out.write_text(json.dumps(document, indent=2) + "\n")
-    except OSError as error:
-        raise EvalError(f"{out}: cannot write ({error.strerror})") from None
+    write_text_atomic(out, json.dumps(document, indent=2) + "\n", EvalError)
     for name, m in document["methods"].items():
         print(f"{name}: ATE {m['ate_m']} m (aligned {m['ate_aligned_m']} m), RPE 1 m {m['rpe_1m']}, "
               f"10 m {m['rpe_10m']}, NEES {m['nees_mean']}, {m['poses_matched']} poses matched "

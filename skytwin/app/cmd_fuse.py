@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
 
     from skytwin.core.errors import FusionError
     from skytwin.fusion import run as fusion_run
+    from skytwin.io.atomic import write_text_atomic
     from skytwin.io.output_files import claim_output_files, sidecars
     from skytwin.io.trajectory import write_tum_estimates
 
@@ -96,10 +97,7 @@ def run(args: argparse.Namespace) -> int:
     if result.fixes:
         out = Path(args.out)
         path = out.with_name(out.stem + ".fixes.csv")
-        try:
-            path.write_text(fusion_run.fixes_csv_text(result.fixes))
-        except OSError as error:
-            raise FusionError(f"{path}: cannot write ({error.strerror})") from None
+        write_text_atomic(path, fusion_run.fixes_csv_text(result.fixes), FusionError)
     print(f"{result.mode}: {len(result.causal)} poses → {args.out}; " +
           ", ".join(f"{k}={v}" for k, v in result.report.items()))
     return 0

@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import fcntl
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from skytwin.core.errors import BatchError
+from skytwin.io.atomic import write_text_atomic
 
 MANIFEST_NAME = "manifest.json"
 LOCK_NAME = ".batch.lock"
@@ -70,15 +69,7 @@ class Manifest:
     def save(self) -> None:
         """Write atomically: a temp file beside it, fsync, rename over the old one."""
         text = json.dumps(self.data, indent=1, sort_keys=False, allow_nan=False) + "\n"
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{MANIFEST_NAME}.", dir=self.folder)
-            with os.fdopen(fd, "w", encoding="utf-8") as handle:
-                handle.write(text)
-                handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, self.path)
-        except OSError as error:
-            raise BatchError(f"{self.path}: cannot write the manifest ({error.strerror})") from None
+        write_text_atomic(self.path, text, BatchError)
 
 
 class BatchLock:

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.core.errors import DatasetError
+from skytwin.io.atomic import write_text_atomic
 from skytwin.io.csvio import fmt, parse_numeric_rows, seconds_to_ns
-from skytwin.io.trajectory import _write_atomic
 
 FIELDS = ("timeshift_s", "rx", "ry", "rz", "tx", "ty", "tz")
 CALIBRATION_HEADER = "#timestamp [ns]," + ",".join(FIELDS) + "," + ",".join(f"sigma_{f}" for f in FIELDS)
@@ -37,7 +37,7 @@ def write_calibration_csv(path: str | Path, t: np.ndarray, values: np.ndarray, s
     lines = [CALIBRATION_HEADER + "\n"]
     for ti, v, s in zip(t, values, sigmas, strict=True):
         lines.append(",".join([str(seconds_to_ns(ti)), *(fmt(x) for x in v), *(fmt(x) for x in s)]) + "\n")
-    _write_atomic(Path(path), "".join(lines))
+    write_text_atomic(path, "".join(lines))
 
 
 def read_calibration_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ import numpy as np
 
 from skytwin.core.errors import DatasetError
 from skytwin.core.measurements import PoseEstimate
+from skytwin.io.atomic import write_text_atomic
 from skytwin.io.csvio import fmt, parse_numeric_rows, seconds_to_ns
 from skytwin.io.rowcheck import ordered_times
 
@@ -35,17 +36,6 @@ class Trajectory:
     quat_wxyz: np.ndarray
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.partial")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(path)
-    except OSError as error:
-        tmp.unlink(missing_ok=True)
-        raise DatasetError(f"{path}: cannot write ({error.strerror})") from None
-
-
 def write_tum(path: str | Path, t: Sequence[float], position_world: np.ndarray, quat_wxyz: np.ndarray,
               comment: str | None = None) -> None:
     """Write a TUM trajectory (atomically). Quaternions given w-first are written x-y-z-w."""
@@ -59,7 +49,7 @@ def write_tum(path: str | Path, t: Sequence[float], position_world: np.ndarray, 
     lines = [f"# {comment}\n" if comment else "", "# timestamp tx ty tz qx qy qz qw\n"]
     for ti, pi, qi in zip(t, p, q, strict=True):
         lines.append(" ".join([f"{ti:.9f}", *(fmt(v) for v in pi), *(fmt(v) for v in qi[[1, 2, 3, 0]])]) + "\n")
-    _write_atomic(Path(path), "".join(lines))
+    write_text_atomic(path, "".join(lines))
 
 
 def write_tum_estimates(path: str | Path, estimates: Iterable[PoseEstimate], with_covariance: bool = True) -> None:
@@ -148,7 +138,7 @@ def write_covariance_csv(path: str | Path, estimates: Iterable[PoseEstimate]) ->
         if c.shape != (6, 6):
             raise DatasetError(f"write_covariance_csv {path}: covariance at t={e.t} has shape {list(c.shape)}")
         lines.append(",".join([str(seconds_to_ns(e.t)), *(fmt(v) for v in c[_IU])]) + "\n")
-    _write_atomic(Path(path), "".join(lines))
+    write_text_atomic(path, "".join(lines))
 
 
 def read_covariance_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:

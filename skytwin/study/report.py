@@ -9,12 +9,11 @@ import html
 import io
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from skytwin.core.errors import StudyError
+from skytwin.io.atomic import write_text_atomic
 from skytwin.study.aggregate import FinishedCell
 from skytwin.study.series import Band, error_bands
 
@@ -31,20 +30,6 @@ def json_safe(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [json_safe(v) for v in value]
     return value
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Temp file beside `path`, fsync, rename over it."""
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except OSError as error:
-        raise StudyError(f"{path}: cannot write ({error.strerror})") from None
 
 
 def _num(value: Any, digits: int = 3) -> str:
@@ -237,9 +222,9 @@ def write_outputs(out: Path, document: dict, cells: list[FinishedCell], force: b
         if (out / name).exists() and not force:
             raise StudyError(f"{out / name}: exists; not overwriting it without --force")
     safe = json_safe(document)
-    write_atomic(out / "study.json", json.dumps(safe, indent=1, allow_nan=False) + "\n")
+    write_text_atomic(out / "study.json", json.dumps(safe, indent=1, allow_nan=False) + "\n", StudyError)
     md_text = markdown(safe)
-    write_atomic(out / "study.md", md_text)
+    write_text_atomic(out / "study.md", md_text, StudyError)
     figures: list[tuple[str, str]] = []
     bar = ate_bar_chart(safe["aggregates"])
     if bar:
@@ -249,4 +234,4 @@ def write_outputs(out: Path, document: dict, cells: list[FinishedCell], force: b
         png = error_band_figure(label, error_bands(mine), fault_windows(mine[0]))
         if png:
             figures.append((f"{label}: position error over time (median, 10–90 %)", png))
-    write_atomic(out / "study.html", html_page(safe, md_text, figures))
+    write_text_atomic(out / "study.html", html_page(safe, md_text, figures), StudyError)
