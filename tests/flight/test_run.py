@@ -222,7 +222,9 @@ def test_ctrl_c_mid_run_leaves_an_incomplete_marker(tmp_path) -> None:
     t_int = time.monotonic()
     _, stderr = proc.communicate(timeout=120)
     assert time.monotonic() - t_int < 20.0  # stops promptly
-    assert proc.returncode == 130, stderr[-2000:]
+    # 130; or, when the interrupt landed inside some native extension's call during the set-up (about 3 s in,
+    # intermittently), CPython ends the process by SIGINT once the clean-up has run: a shell reports 130 either way
+    assert proc.returncode in (130, -signal.SIGINT), stderr[-2000:]
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert not out.exists()
     assert "INTERRUPTED" in (tmp_path / "o.partial" / INCOMPLETE).read_text()
