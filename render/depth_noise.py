@@ -42,10 +42,6 @@ class DepthNoiseParams:
     flying_pixel_fraction: float = 0.0  # share of depth-edge pixels that take a depth between the surfaces
     edge_jump_fraction: float = 0.1  # a 3×3 neighbourhood whose depth spans more than this × its nearest is an edge
 
-    @property
-    def realistic_extras(self) -> bool:
-        return self.correlation_px > 0 or self.grazing_start_deg < 90.0 or self.flying_pixel_fraction > 0
-
 
 #: a D435 at its default preset: a ~7×7 matching window, dropout past 75–88° incidence, half the edge pixels flying
 REALISTIC_DEPTH = DepthNoiseParams(correlation_px=1.5, grazing_start_deg=75.0, grazing_full_deg=88.0,
@@ -62,6 +58,11 @@ class DepthSensor:
         self._rng = np.random.default_rng([seed, 0xDE97])
         # disparity at colour resolution: shadows are measured in colour pixels
         self._fb_color = focal_color_px * self.params.baseline_m
+        # each pixel's viewing ray (x, y, 1) at colour resolution, for the incidence angle
+        f = np.float32(focal_color_px)
+        self._ray_x = ((np.arange(width, dtype=np.float32) - (width - 1) / 2) / f)[None, :]
+        self._ray_y = ((np.arange(height, dtype=np.float32) - (height - 1) / 2) / f)[:, None]
+        self._ray_norm2 = self._ray_x**2 + self._ray_y**2 + np.float32(1.0)
         self._focal_color = float(focal_color_px)
         self._noise = np.empty((height, width), np.float32)
         self._uniform = np.empty((height, width), np.uint16)
@@ -121,15 +122,12 @@ class DepthSensor:
         With P(u, v) = z·(x, y, 1), x = (u − cx)/f, the surface normal is ∝ (−z_u, −z_v, x·z_u + y·z_v + z/f)
         and its dot product with the ray (x, y, 1) is z/f (per pixel, z_u = ∂z/∂u)."""
         p = self.params
-        h, w = z.shape
         f = self._focal_color
         z_u = cv2.Sobel(z, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
         z_v = cv2.Sobel(z, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-        x = ((np.arange(w, dtype=np.float32) - (w - 1) / 2) / f)[None, :]
-        y = ((np.arange(h, dtype=np.float32) - (h - 1) / 2) / f)[:, None]
-        n_z = x * z_u + y * z_v + z / f
+        n_z = self._ray_x * z_u + self._ray_y * z_v + z / f
         with np.errstate(invalid="ignore", divide="ignore"):
-            cos = (z / f) / np.sqrt((z_u**2 + z_v**2 + n_z**2) * (x**2 + y**2 + 1.0))
+            cos = (z / f) / np.sqrt((z_u**2 + z_v**2 + n_z**2) * self._ray_norm2)
         angle = np.degrees(np.arccos(np.clip(np.nan_to_num(cos, nan=1.0), 0.0, 1.0)))
         ramp = max(p.grazing_full_deg - p.grazing_start_deg, 1e-6)
         return np.clip((angle - p.grazing_start_deg) / ramp, 0.0, 1.0).astype(np.float32)
