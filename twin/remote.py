@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
+from skytwin.core.errors import LinkError
+from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint, WindEstimate
 from skytwin.twin_link.predictor import Predictor
 
 
@@ -20,11 +21,15 @@ class RemoteTwin(Predictor):
     with `kalman` (the default) it is `kalman_resync` of the twin's answer (its prediction and covariance,
     both on the link) towards the estimate sent. `options` must be the twin process's
     `TwinPredictorOptions` (`--twin-options`).
+
+    `update_wind` passes the vehicle's wind estimate on as WIND_COV, at the height of the last estimate sent
+    above `origin_altitude_m` [m] (the ENU origin's altitude); the twin shows it and does not fly in it.
     """
 
     predicts_unprompted = False
 
-    def __init__(self, url: str, key: bytes | None, guard_s: float = 30.0, options=None) -> None:
+    def __init__(self, url: str, key: bytes | None, guard_s: float = 30.0, options=None,
+                 origin_altitude_m: float | None = None) -> None:
         from skytwin.twin.predictor import TwinPredictorOptions
         from skytwin.twin_link.options import VehicleLinkOptions
         from skytwin.twin_link.vehicle import VehicleLink
@@ -38,6 +43,8 @@ class RemoteTwin(Predictor):
         self._last_counter: int | None = None
         self._counters: dict | None = None
         self.stats: dict = {"exchanges": 0}
+        self.origin_altitude_m = origin_altitude_m
+        self._last_up_m: float | None = None
 
     def update_imu(self, imu: ImuSample) -> None:
         self.link.send(imu)
@@ -56,6 +63,7 @@ class RemoteTwin(Predictor):
         from skytwin.twin_link import codec
 
         count = self.link.prediction_count
+        self._last_up_m = float(estimate.position_world[2])
         self.link.send(estimate)
         self.link.await_answer(estimate.t)
         self.stats["exchanges"] += 1
@@ -66,6 +74,11 @@ class RemoteTwin(Predictor):
         if resynced or self.base is None:
             self._rebuild_base(estimate, prediction, counter)
         return prediction
+
+    def update_wind(self, wind: WindEstimate) -> None:
+        if self.origin_altitude_m is None or self._last_up_m is None:
+            raise LinkError("RemoteTwin: a wind estimate needs the ENU origin's altitude and an estimate before it")
+        self.link.send_wind(wind, self.origin_altitude_m + self._last_up_m)
 
     def _rebuild_base(self, estimate: PoseEstimate, prediction: PoseEstimate | None, counter: int) -> None:
         """The state the twin re-synced to at `estimate`, from what the link carried."""
@@ -92,7 +105,7 @@ class RemoteTwin(Predictor):
         """What the link carried; with the endpoint's packet counters once `finish` has closed it."""
         lk = self.link
         out = {"predictions": lk.prediction_count, "no_prediction": lk.no_prediction,
-               "sent_estimates": lk.sent_estimates, "signing": True}
+               "sent_estimates": lk.sent_estimates, "sent_winds": lk.sent_winds, "signing": True}
         if self._counters is not None:
             out["counters"] = dict(self._counters)
         return out

@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
+from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint, WindEstimate
 
 
 class Predictor(ABC):
@@ -49,6 +49,10 @@ class Predictor(ABC):
 
     def update_imu(self, imu: ImuSample) -> None:  # noqa: B027 - optional input
         """The vehicle's IMU (from HIGHRES_IMU); ignored by default."""
+
+    def update_wind(self, wind: WindEstimate) -> None:  # noqa: B027 - optional input
+        """The vehicle's wind estimate (WIND_COV); ignored by default: a twin flies in still air, it only passes
+        the estimate on when it is over a link (`skytwin.twin.remote.RemoteTwin`)."""
 
 
 class ConstantVelocityPredictor(Predictor):

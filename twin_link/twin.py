@@ -4,7 +4,8 @@ For every vehicle ODOMETRY at vehicle time t_v the twin maps it onto its own clo
 (t = t_v − offset), asks the predictor for the pose at t + horizon from what it knew *before* this
 estimate, then feeds the estimate in. The answer is an ODOMETRY (LOCAL_NED / BODY_FRD, with pose
 covariance) stamped back on the vehicle's clock; with nothing to predict from yet it still answers,
-with quality −1, so a lock-step vehicle never waits forever. Setpoints and IMU go to the predictor too.
+with quality −1, so a lock-step vehicle never waits forever. Setpoints and IMU go to the predictor too, and
+so does the vehicle's wind estimate (WIND_COV, made on the vehicle side; the latest is in the summary).
 
 Lock-step (`options.lockstep`): both ends run on simulation time, so the clocks are the same and the
 twin makes no TIMESYNC requests of its own (it still answers them).
@@ -26,6 +27,7 @@ from skytwin.twin_link.mav import mavlink
 from skytwin.twin_link.options import TwinServerOptions
 from skytwin.twin_link.predictor import Predictor
 from skytwin.twin_link.timesync import Clock, MonotonicClock, SimClock, TimeSync
+from skytwin.twin_link.wind_cov import wind_from_wind_cov
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +54,8 @@ class TwinServer:
         self.clock = clock if clock is not None else (SimClock() if options.lockstep else MonotonicClock())
         self.timesync = TimeSync(self.clock)
         self.stats = {"estimates": 0, "predictions": 0, "no_prediction": 0, "setpoints": 0, "imu": 0,
-                      "vehicle_heartbeats": 0, "bad_estimates": 0, "handler_errors": 0}
+                      "vehicle_heartbeats": 0, "bad_estimates": 0, "handler_errors": 0, "winds": 0}
+        self.last_wind = None
         self._next_heartbeat = 0.0
         self._next_timesync = 0.0
         self.vehicle_seen = False
@@ -83,6 +86,11 @@ class TwinServer:
             self.stats["imu"] += 1
             imu = codec.imu_from_highres(msg)
             self.predictor.update_imu(replace(imu, t=self.timesync.to_local_s(imu.t)))
+        elif kind == "WIND_COV":
+            self.stats["winds"] += 1
+            wind = wind_from_wind_cov(msg)
+            self.last_wind = replace(wind, t=self.timesync.to_local_s(wind.t))
+            self.predictor.update_wind(self.last_wind)
         elif kind == "HEARTBEAT":
             self.stats["vehicle_heartbeats"] += 1
 
@@ -156,7 +164,10 @@ class TwinServer:
         return self.summary()
 
     def summary(self) -> dict:
-        return {"stats": dict(self.stats), "counters": self.endpoint.counters.as_dict(),
+        w = self.last_wind
+        wind = None if w is None else {"t": round(w.t, 6), "wind_enu_m_s": [round(float(c), 4) for c in w.wind_world],
+                                       "sigma_m_s": [round(float(s), 4) for s in np.sqrt(w.variance)]}
+        return {"stats": dict(self.stats), "wind": wind, "counters": self.endpoint.counters.as_dict(),
                 "timesync": {"offset_s": self.timesync.offset_s, "rtt_s": self.timesync.rtt_s,
                              "samples": len(self.timesync.samples)},
                 "state": self.endpoint.state_size()}

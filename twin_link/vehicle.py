@@ -7,6 +7,9 @@ Sent, per input (skytwin ENU/FLU in, MAVLink NED/FRD out via `codec`):
 - Setpoint → POSITION_TARGET_LOCAL_NED. ImuSample → HIGHRES_IMU.
 - HEARTBEAT (quadrotor; autopilot GENERIC as component 1, onboard controller as 197) and TIMESYNC.
 
+- WindEstimate → WIND_COV #231 (`send_wind`, at the caller's rate: the closed loop sends 1 Hz), from the
+  vehicle, where the estimate is made, to the twin, the ground station (`twin_link.wind_cov`).
+
 Received: the twin's ODOMETRY predictions (quality −1 means "no prediction yet"), TIMESYNC.
 
 The core takes plain iterables of measurements (no dataset reader). `run_realtime` paces them on the
@@ -26,13 +29,14 @@ from collections.abc import Callable, Iterable, Iterator
 import numpy as np
 
 from skytwin.core.errors import LinkError
-from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
+from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint, WindEstimate
 from skytwin.twin_link import codec
 from skytwin.twin_link.endpoint import MavEndpoint, PeerId
 from skytwin.twin_link.link_health import AnswerWatch
 from skytwin.twin_link.mav import COMP_AUTOPILOT, mavlink
 from skytwin.twin_link.options import VehicleLinkOptions
 from skytwin.twin_link.timesync import SimClock, TimeSync
+from skytwin.twin_link.wind_cov import WindCovStream
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +90,8 @@ class VehicleLink:
         self._next_timesync = 0.0
         self._answered_usec: int | None = None
         self.sent_estimates = 0
+        self.sent_winds = 0
+        self.wind_stream = WindCovStream()
         #: ODOMETRY `reset_counter` of each answer, by its time_usec (the twin's re-sync count up to that estimate)
         self.reset_counters: dict[int, int] = {}
         self.answer_watch = AnswerWatch(f"vehicle --connect {options.url}", options.answer_timeout_s)
@@ -136,6 +142,14 @@ class VehicleLink:
         else:
             raise LinkError(f"vehicle stream: cannot send a {type(item).__name__} (expected PoseEstimate, "
                             "Setpoint or ImuSample)")
+
+    def send_wind(self, wind: WindEstimate, altitude_m: float) -> None:
+        """Send a wind estimate [m/s, ENU] at `altitude_m` [m] as WIND_COV (on simulation time in lock-step)."""
+        if isinstance(self.clock, SimClock):
+            self.clock.t = max(self.clock.t, wind.t)
+        self.endpoint.send(self.wind_stream.message(wind, altitude_m))
+        self.sent_winds += 1
+        self.pump(0.0)
 
     # -- what comes in ---------------------------------------------------------------------------
     def handle(self, msg) -> None:

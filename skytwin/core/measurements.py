@@ -178,6 +178,27 @@ class PoseEstimate:
 
 
 @dataclass(frozen=True)
+class WindEstimate:
+    """An estimate of the wind [m/s] in world ENU (the air's velocity over the ground) with its 3×3 covariance
+    [m²/s²]. NED appears only at the MAVLink boundary (WIND_COV)."""
+
+    t: float
+    wind_world: np.ndarray
+    covariance: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "wind_world", _frozen_array(self.wind_world))
+        object.__setattr__(self, "covariance", _frozen_array(self.covariance))
+        check_shape(self.wind_world, [3], "WindEstimate.wind_world")
+        check_shape(self.covariance, [3, 3], "WindEstimate.covariance")
+
+    @property
+    def variance(self) -> np.ndarray:
+        """Per-axis variance (east, north, up) [m²/s²]."""
+        return np.diag(self.covariance).copy()
+
+
+@dataclass(frozen=True)
 class BodyState:
     """Simulator truth of the body at time `t` (evaluation and sensor models only, never estimators).
 

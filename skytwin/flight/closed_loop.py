@@ -8,6 +8,9 @@ physics step, in hook order:
 - **estimate** (`estimate_rate_hz`): the online estimator's causal `gps_vo_imu_naive` or `gps_vo_imu`
   (`measurement`) → the twin loop (the twin's prediction for that time, over the signed MAVLink link in
   lock-step; the twin EKF) → the controller. The flight is closed on `gps_vo_imu_twin`, never on truth.
+- **wind** (each estimate): the wind filter (`skytwin.fusion.wind`: the twin's nominal drag against the IMU's
+  specific force, at the EKF's velocity and attitude) → `wind.csv`; once a second (on whole simulation
+  seconds) WIND_COV to the twin over the link.
 - **mag, baro, GPS**: recorded; the magnetometer and GPS also go to the online estimator.
 - **camera** (20 Hz): the frame is rendered now and delivered one camera period later (the renderer's
   pipeline): recorded and handed to the online VIO then.
@@ -35,6 +38,8 @@ from skytwin.core.scenario import Scenario
 
 log = logging.getLogger(__name__)
 LAUNCH_PAD_HEIGHT_M = 0.0  #: ENU height of the ground where the vehicle takes off (the playground's ground)
+WIND_AIRBORNE_M = 0.5  #: the wind filter updates only this far above the launch pad [m, the EKF's height]
+WIND_LINK_PERIOD_S = 1.0  #: WIND_COV to the twin once per this many simulation seconds
 ROWS = ("t", "truth", "z", "ekf", "status", "twin", "setpoint")
 
 
@@ -80,6 +85,7 @@ class FlightRecord:
     link: dict = field(default_factory=dict)
     ekf_records: list = field(default_factory=list)  #: the twin EKF's `TwinEkfRecord`s, one per step
     sample_frames: list = field(default_factory=list)  #: a few recorded RGB-D frames, for the report
+    wind_estimates: list = field(default_factory=list)  #: the wind filter's `WindEstimate`s, one per EKF output
 
 
 MEASUREMENTS = ("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes")
@@ -131,11 +137,22 @@ def online_estimator(rig):
                         declination_deg=float(scenario.mag.declination_deg))
 
 
+def wind_filter(rig):
+    """The wind filter, told the twin's nominal drag per mass (c = k/m of `load_nominal_params`) and the
+    accelerometer's written white noise; never the true parameters or the wind."""
+    from skytwin.fusion.wind import WindFilter
+    from skytwin.vehicle.params import load_nominal_params
+
+    nominal = load_nominal_params()
+    return WindFilter(nominal.drag_factor_kg_m / nominal.body.mass_kg,
+                      float(rig.written_imu_noise()["accelerometer_noise_density"]))
+
+
 class _TwinProcess:
     """The twin: `skytwin twin serve` in its own process over the signed link (a fresh key for this run,
     shared by file in `work`), or in this process (`in_process`, for tests)."""
 
-    def __init__(self, options: LoopOptions, work: Path) -> None:
+    def __init__(self, options: LoopOptions, work: Path, origin_altitude_m: float) -> None:
         from skytwin.twin.predictor import MujocoTwinPredictor
 
         self.proc, self.key_file = None, None
@@ -150,7 +167,8 @@ class _TwinProcess:
         key = create_key_file(self.key_file)
         port = free_udp_port()
         self.proc = start_twin_process(port, self.key_file, work / "twin.log")
-        self.twin = RemoteTwin(f"udpout:127.0.0.1:{port}", key, guard_s=options.link_guard_s)
+        self.twin = RemoteTwin(f"udpout:127.0.0.1:{port}", key, guard_s=options.link_guard_s,
+                               origin_altitude_m=origin_altitude_m)
 
     def stop(self, link: dict) -> None:
         """Stop the twin process (its final JSON goes into `link`); the key is not an output."""
@@ -180,7 +198,10 @@ class ClosedLoop:
         self.estimator = online_estimator(self.rig)
         self.writer = DatasetWriter(out, self.rig.dataset_meta(), force=False, encode_workers=2,
                                     images=options.images)
-        self.twin_process = _TwinProcess(options, work)
+        self.twin_process = _TwinProcess(options, work, float(scenario.origin.altitude))
+        self.wind = wind_filter(self.rig)
+        self.wind_estimates: list = []
+        self.pad_height_m = takeoff_height_m()
         self.baseline = SetpointPredictor()
         self.loop = TwinLoop({"twin": self.twin_process.twin, "setpoint": self.baseline}, TwinEkf(ekf_options))
         self.gyro = np.zeros(3)
@@ -219,6 +240,7 @@ class ClosedLoop:
         sample: ImuSample = self.loop_imu.measure(d.sim.state())
         self.gyro = np.asarray(sample.gyro_rad_s)
         self.estimator.add_imu(sample)
+        self.wind.add_imu(sample)
         self.loop.twin.update_imu(sample)
 
     def on_setpoint(self, t: float, d) -> None:
@@ -247,6 +269,7 @@ class ClosedLoop:
         out = step.output
         self.source.push(out)
         self.twin_estimates.append(out)
+        self._wind(t, out)
         prediction = step.predictions.get("twin")
         self._record(z, out, prediction, out.status)
         if z is not None and log.isEnabledFor(logging.DEBUG) and abs(t - round(t)) < 1e-6:
@@ -254,6 +277,15 @@ class ClosedLoop:
             log.debug("t=%5.1f truth %s | errors: z %s (%s) ekf %s (%s) twin %s", t, np.round(true_p, 2),
                       np.round(z.position_world - true_p, 2), z.status, np.round(out.position_world - true_p, 2),
                       out.status, np.round(_position(prediction) - true_p, 2))
+
+    def _wind(self, t: float, out: PoseEstimate) -> None:
+        """The wind filter at the EKF's output (velocity, its covariance, attitude); WIND_COV when due."""
+        ekf = self.loop.ekf
+        airborne = float(out.position_world[2]) - self.pad_height_m >= WIND_AIRBORNE_M
+        wind = self.wind.step(t, out.velocity_world, ekf.P[3:6, 3:6], out.quat_wxyz, airborne)
+        self.wind_estimates.append(wind)
+        if abs(t / WIND_LINK_PERIOD_S - round(t / WIND_LINK_PERIOD_S)) < 1e-6:
+            self.loop.twin.update_wind(wind)
 
     def _record(self, z, out, prediction, status: str) -> None:
         self.rows["z"].append(_position(z))
@@ -288,7 +320,8 @@ class ClosedLoop:
         return FlightRecord(path, arr["t"], arr["truth"], arr["z"], arr["ekf"], self.rows["status"], arr["twin"],
                             arr["setpoint"], self.twin_estimates, online, self.rig.wind_mean_m_s,
                             self.rig.truth_params_differ, wall_s, self.armed_at_s, link,
-                            list(self.loop.ekf.records), self.samples.frames if self.samples else [])
+                            list(self.loop.ekf.records), self.samples.frames if self.samples else [],
+                            self.wind_estimates)
 
 
 def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,

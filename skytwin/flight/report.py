@@ -7,6 +7,7 @@
 - `error_over_time.png`, `NAME_sigma.png`: error and covariance over time (Fig. 14/15, `skytwin.eval.plots`);
 - `fig16_faults.png`: east error of the multimodal methods through the GPS fault windows (Fig. 16);
 - `flight_loop.png`: the closed loop: error of the estimate the controller flew on;
+- `wind.png`: the wind estimate's east and north components with ±2σ against the truth (`truth/wind.csv`);
 - `frames.png`: sample RGB and depth frames from the recorded dataset.
 """
 
@@ -150,6 +151,47 @@ def flight_loop(path: Path, flight, windows) -> Path:
     return _finish(fig, ax, path, "position error [m]", "The closed loop during the flight")
 
 
+def wind_figure(path: Path, estimate, truth, after_s: float) -> Path:
+    """East and north wind [m/s]: the estimate with its ±2σ band, the truth (None: not in the dataset)."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    for k, (ax, name) in enumerate(zip(axes, ("east", "north"), strict=True)):
+        sd = np.sqrt(estimate.variance[:, k])
+        ax.fill_between(estimate.t, estimate.wind_world[:, k] - 2 * sd, estimate.wind_world[:, k] + 2 * sd,
+                        color="tab:blue", alpha=0.2, lw=0, label="estimate ±2σ")
+        ax.plot(estimate.t, estimate.wind_world[:, k], color="tab:blue", lw=1.0, label="estimate (wind.csv)")
+        if truth is not None:
+            ax.plot(truth.t, truth.wind_world[:, k], color="k", lw=0.6, alpha=0.8, label="truth (truth/wind.csv)")
+        if after_s < estimate.t[-1]:
+            ax.axvline(after_s, color="gray", ls="--", lw=0.8, label="scored from here" if k == 0 else None)
+        shown = estimate.wind_world[estimate.t >= estimate.t[0] + 2.0, k]  # past the filter's wide first prior
+        shown = np.concatenate([shown, truth.wind_world[:, k]]) if truth is not None else shown
+        if shown.size:
+            lo, hi = float(np.min(shown)), float(np.max(shown))
+            ax.set_ylim(lo - 1.5, hi + 1.5)
+        ax.set_ylabel(f"wind {name} [m/s]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[0].set_title("Wind from the twin's drag model (ENU, towards which the air moves)")
+    axes[1].set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def wind_text(metrics: dict, has_truth: bool) -> str:
+    """The wind section's text, with metrics.json `wind`."""
+    from skytwin.eval.wind import AFTER_S, WINDOW_S
+
+    w = metrics.get("wind") or {}
+    text = ("The wind filter (`trajectories/wind.csv`) sets the twin's nominal body-drag model against the "
+            "accelerometer's body-frame specific force, at the twin EKF's velocity and attitude. ")
+    if not has_truth:
+        return text + "This dataset has no `truth/wind.csv`, so the estimate is not scored."
+    rmse = w.get("rmse_h_10s_m_s")
+    score = "n/a (the flight is too short)" if rmse is None else f"{rmse:.3f} m/s"
+    return text + (f"Horizontal RMSE of the {WINDOW_S:g}-s window means after {AFTER_S:g} s: {score} over "
+                   f"{w.get('n_windows', 0)} window(s).")
+
+
 def _finish(fig, ax, path: Path, ylabel: str, title: str) -> Path:
     """Time axis, labels, grid and legend of a time-series figure, then save it."""
     ax.set_xlabel("t [s]")
@@ -261,6 +303,17 @@ def lifecycle_section(out: Path, metrics: dict) -> list[str]:
     return md
 
 
+def _wind_section(out: Path, dataset: Path, metrics: dict, figs: Path) -> tuple[str, str, Path | None]:
+    from skytwin.eval.wind import AFTER_S
+    from skytwin.io.truth import TruthReader
+    from skytwin.io.wind_csv import read_wind_csv
+
+    estimate = read_wind_csv(out / "trajectories" / "wind.csv")
+    truth = TruthReader(dataset).wind()
+    figure = wind_figure(figs / "wind.png", estimate, truth, AFTER_S) if len(estimate.t) else None
+    return "Wind from the twin", wind_text(metrics, truth is not None), figure
+
+
 def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult], flight, settings: dict,
                  note: str) -> tuple[Path, Path]:
     """Write figures, `report.md` and `report.html` into `out`."""
@@ -290,6 +343,7 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
     sections.append(("Fig. 16: fault comparison", "East error of the multimodal methods through the GPS faults.",
                      fig16(figs / "fig16_faults.png", results, windows)))
     sections.append(("The closed loop", note, flight_loop(figs / "flight_loop.png", flight, windows)))
+    sections.append(_wind_section(out, flight.dataset, metrics, figs))
     sheet = frames_sheet(figs / "frames.png", flight.dataset, frames=flight.sample_frames)
     sections.append(("Sample RGB and depth frames", "From `dataset/mav0/cam0` and `depth0`.", sheet))
 
@@ -311,7 +365,8 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
     md += ["## Settings", "", "| setting | value |", "|---|---|"]
     md += [f"| {k} | {str(v).replace('|', '/')} |" for k, v in settings.items()]
     md += ["", "## Outputs", "", "- `metrics.json` (the schema of skytwin's docs/DESIGN.md), "
-           "`trajectories/NAME.txt` + `NAME.cov.csv`, `trajectories/groundtruth.txt` (body, ENU, TUM), "
+           "`trajectories/NAME.txt` + `NAME.cov.csv`, `trajectories/wind.csv` (the wind estimate, ENU, with "
+           "its variance), `trajectories/groundtruth.txt` (body, ENU, TUM), "
            "`dataset/` (EuRoC + TUM).", ""]
     md_path = out / "report.md"
     md_path.write_text("\n".join(md))

@@ -223,6 +223,7 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     t0 = time.perf_counter()
     metrics["prediction"] = prediction_scores(flight, scenario, loop.setpoint_rate_hz)
     lap("prediction", t0)
+    metrics["wind"] = wind_score(work / "trajectories" / "wind.csv", flight.dataset)
     t0 = time.perf_counter()
     settings, metrics["scenario"]["flight"] = flight_summary(flight, scenario, options)
     if options.realtime:  # how far the paced flight fell behind sensor time (0 = kept real time)
@@ -238,13 +239,29 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     return RunResult(work, metrics, work / "report.md", work / "report.html", metrics["timing"])
 
 
+def wind_score(wind_csv: Path, dataset: Path) -> dict:
+    """metrics.json `wind`: the estimate's horizontal RMSE over 10-s window means after 30 s against the dataset's
+    truth/wind.csv (`skytwin.eval.wind`; None and 0 windows where the dataset has no wind truth)."""
+    from skytwin.eval.wind import wind_rmse_h
+    from skytwin.io.truth import TruthReader
+    from skytwin.io.wind_csv import read_wind_csv
+
+    truth = TruthReader(dataset).wind()
+    if truth is None:
+        return {"rmse_h_10s_m_s": None, "n_windows": 0}
+    est = read_wind_csv(wind_csv)
+    return wind_rmse_h(est.t, est.wind_world, truth.t, truth.wind_world)
+
+
 def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
     """Every method's causal trajectory + covariance and the files its table entry lists (the pose graphs'
-    per-fix decisions, the twin EKF's per-step records), and the body's ground truth; the trajectory paths."""
+    per-fix decisions, the twin EKF's per-step records), the wind estimate (`wind.csv`) and the body's ground
+    truth; the trajectory paths."""
     from skytwin.fusion.run import fixes_csv_text
     from skytwin.fusion.twin_ekf import records_csv_text
     from skytwin.io.trajectory import write_tum, write_tum_estimates
     from skytwin.io.truth import TruthReader
+    from skytwin.io.wind_csv import write_wind_csv
 
     folder.mkdir()
     paths = []
@@ -256,6 +273,7 @@ def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
             (folder / f"{name}.fixes.csv").write_text(fixes_csv_text(fused[name].fixes))
         if "decisions.csv" in entry.outputs:  # the twin EKF's NIS, CUSUM and fault flags, one row per step
             (folder / f"{name}.decisions.csv").write_text(records_csv_text(flight.ekf_records))
+    write_wind_csv(folder / "wind.csv", flight.wind_estimates)
     gt = TruthReader(flight.dataset).groundtruth()
     write_tum(folder / "groundtruth.txt", gt.t, gt.position_world, gt.quat_wxyz)
     return paths

@@ -6,7 +6,7 @@ Estimators must not import this (the honesty rules); evaluation and tests do.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -111,3 +111,14 @@ class TruthReader:
         """truth/calibration.yaml (the rig's true calibration), or None where there is none (older data)."""
         path = self.root / "truth" / "calibration.yaml"
         return read_yaml(path) if path.is_file() else None
+
+    def wind(self):
+        """truth/wind.csv (the wind the vehicle met, ENU [m/s], at the IMU instants) as a `WindTable`, or None
+        where there is none (`calibration: perfect` with `sensor_realism: off`)."""
+        from skytwin.io.wind_csv import read_wind_csv
+
+        path = self.root / "truth" / "wind.csv"
+        if not path.is_file():
+            return None
+        table = read_wind_csv(path, with_variance=False)
+        return replace(table, t=table.t - self.t0_ns / 1e9) if self.t0_ns else table

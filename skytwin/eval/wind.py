@@ -1,0 +1,49 @@
+"""Scoring a wind estimate against the truth (evaluation only): horizontal RMSE of window means.
+
+Both series are averaged over consecutive windows [a, a + window) from `after_s` on, each window complete
+inside both series, and the error of the mean horizontal wind (east, north) is scored: RMSE = √(mean |e|²)
+[m/s] over the windows. Averaging first scores the estimate the way a user reads it (the mean wind over
+a few seconds), not its per-sample gust noise. Pure numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+AFTER_S = 30.0  #: skip the take-off and the filter's convergence [s]
+WINDOW_S = 10.0  #: averaging window [s]
+
+
+def window_means(t: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Mean of `values` (N×k) over each window [edges[i], edges[i+1]) (M×k); NaN rows where a window is empty."""
+    t, values = np.asarray(t, dtype=float), np.asarray(values, dtype=float)
+    index = np.searchsorted(edges, t, side="right") - 1
+    out = np.full((len(edges) - 1, values.shape[1]), np.nan)
+    for i in range(len(edges) - 1):
+        inside = index == i
+        if inside.any():
+            out[i] = values[inside].mean(axis=0)
+    return out
+
+
+def window_edges(t_end: float, after_s: float = AFTER_S, window_s: float = WINDOW_S) -> np.ndarray:
+    """Edges after_s, after_s + window_s, … of the complete windows up to `t_end` [s] (empty if none fits)."""
+    count = int(np.floor((t_end - after_s) / window_s + 1e-9)) if t_end > after_s else 0
+    return after_s + window_s * np.arange(count + 1) if count > 0 else np.zeros(0)
+
+
+def wind_rmse_h(t_est: np.ndarray, wind_est: np.ndarray, t_true: np.ndarray, wind_true: np.ndarray,
+                after_s: float = AFTER_S, window_s: float = WINDOW_S) -> dict:
+    """metrics.json `wind`: {"rmse_h_10s_m_s": RMSE [m/s] or None, "n_windows": windows scored}."""
+    if len(t_est) == 0 or len(t_true) == 0:
+        return {"rmse_h_10s_m_s": None, "n_windows": 0}
+    edges = window_edges(min(float(t_est[-1]), float(t_true[-1])), after_s, window_s)
+    if len(edges) < 2:
+        return {"rmse_h_10s_m_s": None, "n_windows": 0}
+    est = window_means(t_est, np.asarray(wind_est)[:, :2], edges)
+    true = window_means(t_true, np.asarray(wind_true)[:, :2], edges)
+    ok = np.isfinite(est).all(axis=1) & np.isfinite(true).all(axis=1)
+    if not ok.any():
+        return {"rmse_h_10s_m_s": None, "n_windows": 0}
+    err = est[ok] - true[ok]
+    return {"rmse_h_10s_m_s": round(float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))), 4), "n_windows": int(ok.sum())}
