@@ -8,6 +8,10 @@ covariance is unknown) and `reset_counter` bumped whenever the estimate jumps (p
 "reset"), so the EKF resets instead of rejecting the jump. The bridge runs as component 197 (visual-
 inertial odometry) beside the autopilot (component 1) and sends its own HEARTBEAT.
 
+With a wind estimate (`observe_wind`, a run's `trajectories/wind.csv`) the bridge also sends WIND_COV #231
+(`twin_link.wind_cov`, NED) once per `wind_period_s` (1 Hz) from the latest one, at the height of the latest
+pose estimate above `origin_altitude_m`.
+
 `shadow=True` writes nothing to the autopilot: every message it would send is logged (and kept, bounded)
 instead. Telemetry read back: HEARTBEAT, ATTITUDE, LOCAL_POSITION_NED, ODOMETRY, ESTIMATOR_STATUS,
 STATUSTEXT, latest of each kept. No PX4 or ArduPilot was run in skytwin's tests (see README).
@@ -24,12 +28,14 @@ from dataclasses import replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skytwin.core.measurements import PoseEstimate
+from skytwin.core.errors import LinkError
+from skytwin.core.measurements import PoseEstimate, WindEstimate
 from skytwin.twin_link import codec
 from skytwin.twin_link.endpoint import MavEndpoint, PeerId
 from skytwin.twin_link.mav import mavlink
 from skytwin.twin_link.options import BridgeOptions
 from skytwin.twin_link.twin import quality_from_covariance
+from skytwin.twin_link.wind_cov import WindCovStream
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +52,8 @@ def _angle_between(q1: np.ndarray, q2: np.ndarray) -> float:
 class AutopilotBridge:
     """Estimates in, ODOMETRY (VIO) out at a fixed rate; see the module docstring."""
 
-    def __init__(self, options: BridgeOptions, key: bytes | None = None) -> None:
+    def __init__(self, options: BridgeOptions, key: bytes | None = None,
+                 origin_altitude_m: float | None = None) -> None:
         self.options = options
         self.endpoint = MavEndpoint(options.url, options.system_id, options.component_id, key,
                                     peers=[PeerId(options.system_id, None)], source="bridge --autopilot")
@@ -54,6 +61,11 @@ class AutopilotBridge:
         self.telemetry: dict[str, object] = {}
         self.shadow_log: deque[str] = deque(maxlen=1000)
         self.sent_odometry = 0
+        self.sent_wind = 0
+        self.origin_altitude_m = origin_altitude_m
+        self.wind_stream = WindCovStream()
+        self._wind: WindEstimate | None = None
+        self._next_wind = -float("inf")
         self._last: PoseEstimate | None = None
         self._next_heartbeat = 0.0
         self._opened = False
@@ -84,6 +96,12 @@ class AutopilotBridge:
                          self.reset_counter)
         self._last = est
 
+    def observe_wind(self, wind: WindEstimate) -> None:
+        """Take a new wind estimate [m/s, ENU]; sent as WIND_COV at the next due tick."""
+        if self.origin_altitude_m is None:
+            raise LinkError("bridge: a wind estimate needs the ENU origin's altitude (--origin) for WIND_COV wind_alt")
+        self._wind = wind
+
     def odometry_for(self, est: PoseEstimate):
         return codec.odometry(est, estimator_type=mavlink.MAV_ESTIMATOR_TYPE_VIO, quality=self.quality(est),
                               reset_counter=self.reset_counter)
@@ -106,6 +124,11 @@ class AutopilotBridge:
         est = self._last
         self._send(self.odometry_for(replace(est, t=t)))
         self.sent_odometry += 1
+        if self._wind is not None and t >= self._next_wind:
+            altitude = self.origin_altitude_m + float(est.position_world[2])
+            self._send(self.wind_stream.message(replace(self._wind, t=t), altitude))
+            self.sent_wind += 1
+            self._next_wind = t + self.options.wind_period_s
 
     def read_telemetry(self, timeout_s: float = 0.0) -> None:
         if not self._opened:
@@ -114,9 +137,13 @@ class AutopilotBridge:
             if msg.get_type() in TELEMETRY:
                 self.telemetry[msg.get_type()] = msg
 
-    def run(self, estimates: Iterable[PoseEstimate], speed: float = 1.0) -> None:
-        """Replay `estimates` on the wall clock, sending ODOMETRY at `rate_hz` from the latest one."""
+    def run(self, estimates: Iterable[PoseEstimate], speed: float = 1.0,
+            winds: Iterable[WindEstimate] = ()) -> None:
+        """Replay `estimates` (and `winds`) on the wall clock, sending ODOMETRY at `rate_hz` from the latest
+        estimate and WIND_COV once per `wind_period_s` from the latest wind."""
         items = iter(estimates)
+        wind_items = iter(winds)
+        pending_wind = next(wind_items, None)
         pending = next(items, None)
         if pending is None:
             return
@@ -128,6 +155,9 @@ class AutopilotBridge:
             while pending is not None and pending.t <= t:
                 self.observe(pending)
                 pending = next(items, None)
+            while pending_wind is not None and pending_wind.t <= t:
+                self.observe_wind(pending_wind)
+                pending_wind = next(wind_items, None)
             if t >= next_tick:
                 self.tick(next_tick)
                 next_tick += period

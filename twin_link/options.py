@@ -62,3 +62,4 @@ class BridgeOptions(StrictModel):
     reset_jump_rad: float = Field(0.3, gt=0)
     quality_sigma_m: float = Field(2.0, gt=0)  #: 1-σ position error [m] that maps to quality 1
     heartbeat_period_s: float = Field(1.0, gt=0)
+    wind_period_s: float = Field(1.0, gt=0, le=1.0)  #: WIND_COV at least once a second, with a wind estimate

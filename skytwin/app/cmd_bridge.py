@@ -19,12 +19,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--system-id", type=int, default=1, help="the autopilot's system id")
     p.add_argument("--speed", type=float, default=1.0)
     p.add_argument("--key", metavar="FILE", help="sign with this key (autopilot links are unsigned by default)")
+    p.add_argument("--wind", metavar="CSV", help="also send this wind estimate (a run's trajectories/wind.csv) as "
+                   "WIND_COV at 1 Hz; needs --origin")
+    p.add_argument("--origin", metavar="LAT,LON,ALT", help="geodetic ENU origin (gps0/sensor.yaml origin): its "
+                   "altitude + the estimate's up is WIND_COV wind_alt")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    from skytwin.app.cmd_vehicle import parse_origin
     from skytwin.core.config import validate_flags
+    from skytwin.core.errors import LinkError
+    from skytwin.io.wind_csv import read_wind_csv, wind_estimates
     from skytwin.twin_link.bridge import AutopilotBridge
     from skytwin.twin_link.keys import read_key_file
     from skytwin.twin_link.options import BridgeOptions
@@ -35,9 +42,14 @@ def run(args: argparse.Namespace) -> int:
                              {"url": "--autopilot", "shadow": "--shadow", "rate_hz": "--rate",
                               "system_id": "--system-id"})
     key = read_key_file(args.key) if args.key else None
+    origin = parse_origin(args.origin)
+    if args.wind and origin is None:
+        raise LinkError(f"--wind {args.wind}: needs --origin LAT,LON,ALT (WIND_COV wind_alt is an altitude)")
+    winds = wind_estimates(read_wind_csv(args.wind)) if args.wind else []
     estimates = read_tum_estimates(args.trajectory)
-    with AutopilotBridge(options, key) as bridge:
-        bridge.run(estimates, speed=args.speed)
-    print(json.dumps({"sent_odometry": bridge.sent_odometry, "reset_counter": bridge.reset_counter,
+    with AutopilotBridge(options, key, origin_altitude_m=origin.altitude if origin else None) as bridge:
+        bridge.run(estimates, speed=args.speed, winds=winds)
+    print(json.dumps({"sent_odometry": bridge.sent_odometry, "sent_wind": bridge.sent_wind,
+                      "reset_counter": bridge.reset_counter,
                       "shadow": args.shadow, "telemetry": sorted(bridge.telemetry)}))
     return 0

@@ -58,3 +58,11 @@ def read_wind_csv(path: str | Path, with_variance: bool = True) -> WindTable:
     a = np.array([r[1:columns] for r in rows], dtype=float)
     t = np.array([r[0] for r in rows], dtype=np.int64) / 1e9
     return WindTable(t, a[:, :3], a[:, 3:6] if with_variance else None)
+
+
+def wind_estimates(table: WindTable) -> list[WindEstimate]:
+    """An estimate table's rows as `WindEstimate`s (diagonal covariance from the per-axis variance)."""
+    if table.variance is None:
+        raise DatasetError("wind_estimates: a truth table has no variance")
+    return [WindEstimate(float(t), w, np.diag(v)) for t, w, v in zip(table.t, table.wind_world, table.variance,
+                                                                      strict=True)]

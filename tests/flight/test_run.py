@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from skytwin.core.errors import ConfigError, DatasetError
@@ -48,7 +49,8 @@ def test_outputs_exist_and_look_complete(run_out) -> None:
 def test_metrics_schema_and_loose_ordering(run_out) -> None:
     out, _ = run_out
     m = json.loads((out / "metrics.json").read_text())
-    assert set(m) == {"scenario", "methods", "prediction", "timing"}
+    assert set(m) == {"scenario", "methods", "prediction", "wind", "timing"}
+    assert m["wind"] == {"rmse_h_10s_m_s": None, "n_windows": 0}  # scored from 30 s: nothing in 12 s
     assert set(m["prediction"]) == {"0.1", "1.0", "3.0"}
     for h, row in m["prediction"].items():  # 12 s: scored from 5 s, every 1 s, while t + h fits in the flight
         assert set(row) == {"twin", "setpoint", "constant_velocity"}, h
@@ -90,6 +92,27 @@ def test_fault_flags_and_nis_are_written(run_out) -> None:
     assert rows[0].startswith("#timestamp [ns],decision,nis_position") and len(rows) > 50
     for name in ("gps_vo_imu", "gps_vo_imu_naive"):
         assert (out / "trajectories" / f"{name}.fixes.csv").read_text().startswith("#timestamp [ns],decision")
+
+
+def test_wind_csv_is_written_well_formed_and_follows_the_truth(run_out) -> None:
+    """The same short run: trajectories/wind.csv has its contract's header, one finite row per EKF output
+    (10 Hz) with positive variances, and, once airborne, it is near the generator's truth/wind.csv."""
+    from skytwin.io.truth import TruthReader
+    from skytwin.io.wind_csv import read_wind_csv
+
+    out, _ = run_out
+    path = out / "trajectories" / "wind.csv"
+    assert path.read_text().splitlines()[0] == ("#timestamp [ns],w_x [m s^-1],w_y [m s^-1],w_z [m s^-1],"
+                                                "var_x,var_y,var_z")
+    est = read_wind_csv(path)
+    assert len(est.t) >= 10 * (DURATION_S - 1.0) and np.allclose(np.diff(est.t), 0.1, atol=1e-6)
+    assert np.isfinite(est.wind_world).all() and (est.variance > 0).all()
+    truth = TruthReader(out / "dataset").wind()
+    late = est.t >= DURATION_S - 4.0
+    true = np.column_stack([np.interp(est.t[late], truth.t, truth.wind_world[:, k]) for k in range(2)])
+    assert np.abs(true).max() > 0.5  # the default scenario has wind
+    assert np.sqrt(np.mean(np.sum((est.wind_world[late, :2] - true) ** 2, axis=1))) < 1.5
+    assert "Wind from the twin" in (out / "report.md").read_text() and (out / "figures" / "wind.png").is_file()
 
 
 def test_dataset_none_gives_the_same_numbers_without_images(run_out, tmp_path) -> None:
