@@ -89,6 +89,10 @@ class PoseGraphOptions(StrictModel):
     gate_chi2_p: float = Field(0.999, gt=0.5, lt=1.0)  # χ²(3) gate probability
     cusum_k: float = Field(0.5, ge=0.0)  # CUSUM allowance, in σ of the normalised innovation
     cusum_h: float = Field(6.0, gt=0.0)  # CUSUM alarm threshold
+    # drift detection starts once the alignment's heading is this well known (1-σ of its yaw [deg]): until then
+    # a slow GPS drift cannot be told from the heading the same fixes are still estimating, and removing them
+    # on an alarm would take away the heading itself
+    drift_arm_yaw_sigma_deg: float = Field(5.0, gt=0.0)
     recover_fixes: int = Field(3, ge=1)  # consecutive consistent fixes that end a fault state
     #: ENU height [m] of the body at the VIO's first keyframe when it starts at rest on the launch pad (a
     #: site fact, like the ENU origin, plus the vehicle's nominal rest height); None = unknown. It fixes the

@@ -26,10 +26,12 @@ single-frequency receiver model: `gps_bias_fraction` of eph²/epv² is a bias wi
 one bias state G_j per used fix, so the slow GPS error is not averaged away as if it
 were white and the covariance stays honest. It also adds the Huber kernel on GPS factors, a χ² gate on
 each fix's innovation (ν, S = J P Jᵀ + R with P the joint marginal of A, X_k and the bias), and a CUSUM
-on the normalised innovations of the fixes that passed it. A CUSUM alarm puts the GPS into a fault
-state: the GPS factors added since the drift's onset (the CUSUM's last zero) are removed from the
-graph, and fixes are refused until `recover_fixes` consecutive fixes pass the gate again. Every
-decision is recorded per fix.
+on the normalised innovations of the fixes that passed it. The CUSUM starts only once the alignment's yaw
+σ is down to `drift_arm_yaw_sigma_deg`: before that the fixes are still what the heading rests on, a drift
+cannot be told from a heading error, and an alarm would remove the heading with them. A CUSUM alarm
+puts the GPS into a fault state: the GPS factors added since the drift's onset (the CUSUM's last zero) are
+removed from the graph, and fixes are refused until `recover_fixes` consecutive fixes pass the gate again.
+Every decision is recorded per fix.
 """
 
 from __future__ import annotations
@@ -138,6 +140,7 @@ class GpsVioGraph:
         self.gate = ChiSquareGate(self.o.gate_chi2_p)
         self.cusum = Cusum(self.o.cusum_k, self.o.cusum_h)
         self.fault = False
+        self.drift_armed_t: float | None = None  # when the CUSUM started (see the module docstring)
         self.ok_run = 0
         # accepted fixes since the last CUSUM reset: (record index, factor index, CUSUM accumulators [g⁺, g⁻])
         self.history: list[tuple[int, int, np.ndarray]] = []
@@ -273,7 +276,8 @@ class GpsVioGraph:
         self.buffer.clear()
         log.info("pose graph: VIO→ENU aligned at fix t=%.1f s (yaw %.1f°)", self.gps.t[fixes[-1]], np.degrees(yaw))
 
-    def _innovation(self, fix: int, k: int, delta: gtsam.Pose3) -> tuple[np.ndarray, np.ndarray]:
+    def _innovation(self, fix: int, k: int, delta: gtsam.Pose3) -> tuple[np.ndarray, np.ndarray, float]:
+        """(ν, S, the alignment's yaw variance [rad²]) of a fix before it is used."""
         a, x = self.est.atPose3(ALIGN_KEY), self.est.atPose3(X(k))
         h, H_a, H_x = gps_prediction(a, x, delta)
         keys, blocks = [ALIGN_KEY, X(k)], [H_a, H_x]
@@ -288,7 +292,8 @@ class GpsVioGraph:
         P = self.isam.jointMarginalCovariance(keys).fullMatrix()
         J = np.hstack(blocks)
         S = J @ P @ J.T + np.diag(extra)
-        return self.gps.enu[fix] - h, S
+        # A's tangent is [ω, v] in its own frame; its rotation is a yaw, so ω_z is the world yaw
+        return self.gps.enu[fix] - h, S, float(P[2, 2])
 
     def add_fix(self, fix: int) -> None:
         t_f = float(self.gps.t[fix])
@@ -316,9 +321,13 @@ class GpsVioGraph:
             self.records.append(FixRecord(t_f, "used"))
             self.last_decision = "used"
             return
-        nu, S = self._innovation(fix, k, delta)
+        nu, S, yaw_var = self._innovation(fix, k, delta)
         stat = self.gate.statistic(nu, S)
         passes = stat <= self.gate.threshold
+        if self.drift_armed_t is None and yaw_var <= np.radians(self.o.drift_arm_yaw_sigma_deg) ** 2:
+            self.drift_armed_t = t_f
+            log.info("pose graph: heading known to %.1f° at t=%.1f s; drift detection starts",
+                     np.degrees(np.sqrt(yaw_var)), t_f)
         if self.fault:
             self.ok_run = self.ok_run + 1 if passes else 0
             if self.ok_run < self.o.recover_fixes:
@@ -333,12 +342,15 @@ class GpsVioGraph:
             self.records.append(FixRecord(t_f, "gated", stat, self.cusum.level))
             self.last_decision = "gps_rejected"
             return
-        alarm = self.cusum.update(nu / np.sqrt(np.diag(S)))
+        alarm = self.drift_armed_t is not None and self.cusum.update(nu / np.sqrt(np.diag(S)))
         if alarm:
             self._drift_alarm(t_f, stat)
             return
         indices = self._update(*self._one(fix, k, delta))
         self.records.append(FixRecord(t_f, "used", stat, self.cusum.level))
+        if self.drift_armed_t is None:  # the heading's own fixes are never removed
+            self.last_decision = "used"
+            return
         self.history.append((len(self.records) - 1, indices[0], np.concatenate([self.cusum.pos, self.cusum.neg])))
         del self.history[:-HISTORY_FIXES]
         self.last_decision = "used"
@@ -472,7 +484,8 @@ class GpsVioGraph:
         decisions: dict[str, int] = {}
         for r in self.records:
             decisions[r.decision] = decisions.get(r.decision, 0) + 1
-        return PoseGraphResult([], smoothed, self.records, {"fix_decisions": decisions})
+        return PoseGraphResult([], smoothed, self.records, {"fix_decisions": decisions,
+                                                            "drift_detection_from_s": self.drift_armed_t})
 
     def run(self) -> PoseGraphResult:
         """Offline: every keyframe and fix of the two tracks, in the online order."""

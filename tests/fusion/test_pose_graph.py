@@ -155,6 +155,27 @@ def test_slow_ramp_inside_the_gate_raises_a_drift_alarm():
     assert err[window].max() < 0.6 * err_naive[window].max()
 
 
+def test_a_fault_right_after_the_alignment_never_removes_the_fixes_the_heading_rests_on():
+    """A ramp from 2 s after the alignment: the drift detector waits for the heading (yaw σ ≤ 5°), the fixes
+    before that stay in the graph, and over seeds the worst error is smaller than with an immediate CUSUM."""
+    ramp = lambda t: np.outer(np.where((t >= 4.0) & (t < 20.0), 0.4 * (t - 4.0), 0.0), [1.0, 0.0, 0.0])  # noqa: E731
+    worst = {}
+    for arm_deg in (5.0, 180.0):
+        worst[arm_deg] = []
+        for seed in range(5):
+            gps = make_gps(sigma=2.0, noise=1.0, offsets=ramp, seed=seed)
+            result = GpsVioGraph(make_vio(), gps, PoseGraphOptions(drift_arm_yaw_sigma_deg=arm_deg)).run()
+            armed = result.stats["drift_detection_from_s"]
+            assert armed is not None
+            removed = [r.t for r in result.fixes if r.decision == "removed"]
+            assert removed and min(removed) >= armed
+            t, err = errors(result.causal)
+            worst[arm_deg].append(err[t > 5.0].max())
+            assert err[t > 30.0].max() < 1.5  # the fault state ends once the ramp does
+    assert max(worst[180.0]) > 5.0  # without waiting, the early alarm takes the heading with it
+    assert np.mean(worst[5.0]) < 0.8 * np.mean(worst[180.0])
+
+
 def test_gps_that_never_moves_cannot_align():
     vio = make_vio(duration=10.0)
     t = np.arange(0.0, 10.0, 1.0)
