@@ -40,7 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
         "IMU/GPS, VIO, GPS fusion and a MAVLink twin link.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    subparsers = parser.add_subparsers(dest="verb", metavar="VERB", required=True)
+    subparsers = parser.add_subparsers(dest="verb", metavar="VERB", required=True,
+                                       help="what to do (VERB --help for its options)")
     for name in VERB_MODULES:
         importlib.import_module(name).add_parser(subparsers)
     return parser

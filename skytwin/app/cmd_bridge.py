@@ -17,7 +17,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--shadow", action="store_true", help="log what would be sent; send nothing")
     p.add_argument("--rate", type=float, default=30.0, help="ODOMETRY rate [Hz], 30–50")
     p.add_argument("--system-id", type=int, default=1, help="the autopilot's system id")
-    p.add_argument("--speed", type=float, default=1.0)
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
     p.add_argument("--key", metavar="FILE", help="sign with this key (autopilot links are unsigned by default)")
     p.add_argument("--wind", metavar="CSV", help="also send this wind estimate (a run's trajectories/wind.csv) as "
                    "WIND_COV at 1 Hz; needs --origin")

@@ -16,7 +16,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "(and cam0/depth0 for the VIO); never the truth.",
     )
     parser.add_argument("dataset", metavar="DATASET", help="dataset folder (with mav0/)")
-    parser.add_argument("--mode", required=True, choices=MODES)
+    parser.add_argument("--mode", required=True, choices=MODES, help="which fusion to run (see the verb's description)")
     parser.add_argument("--out", required=True, metavar="TRAJ", help="causal trajectory to write (TUM)")
     parser.add_argument("--smoothed-out", metavar="FILE", help="also write the final smoothed trajectory")
     parser.add_argument("--vio", metavar="TRAJ", help="a VIO trajectory (TUM + .cov.csv) instead of running it")

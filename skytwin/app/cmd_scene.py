@@ -9,7 +9,8 @@ from pathlib import Path
 def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser("scene", help="the meshed school playground",
                                    description="Build the procedural playground and export it.")
-    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True,
+                                    help="what to do with the playground (ACTION --help)")
     export = actions.add_parser("export", help="write the playground as a .glb (glTF binary)",
                                 description="Write the playground as binary glTF: one textured mesh per "
                                 "material, baked lighting as COLOR_0 vertex colours, ENU metres (z up).")

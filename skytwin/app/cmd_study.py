@@ -10,7 +10,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "study", help="Monte Carlo study: `skytwin run` over scenarios × seeds, with confidence intervals",
         description="Run one `skytwin run` per scenario × seed of a study spec (local processes or Ray), each in "
         "its own staging folder renamed into OUT/cells/ when complete, then aggregate every method's metrics "
-        "across seeds (mean with a Student-t 95 %% CI, median, worst seed; paired twin-vs-graph ratios with a "
+        "across seeds (mean with a Student-t 95 % CI, median, worst seed; paired twin-vs-graph ratios with a "
         "bootstrap CI and a Wilcoxon p) into OUT/study.json, study.md and study.html. Resumable: a rerun "
         "never reruns a finished cell; failed cells are retried, then reported (exit code 1).",
     )

@@ -15,17 +15,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     from skytwin.app.cmd_vehicle import add_link_arguments
 
     p = subparsers.add_parser("twin", help="the ground-side twin", description=__doc__)
-    sub = p.add_subparsers(dest="twin_verb", metavar="ACTION", required=True)
+    sub = p.add_subparsers(dest="twin_verb", metavar="ACTION", required=True, help="the twin's role (ACTION --help)")
     s = sub.add_parser("serve", help="serve predictions over MAVLink")
     s.add_argument("--listen", required=True, metavar="URL", help="pymavlink connection string, e.g. "
                    "udpin:127.0.0.1:14560")
-    s.add_argument("--predictor", choices=["constant-velocity", "mujoco", "setpoint"], default="constant-velocity")
+    s.add_argument("--predictor", choices=["constant-velocity", "mujoco", "setpoint"], default="constant-velocity",
+                   help="how the twin predicts: the MuJoCo twin, constant velocity, or the setpoint")
     s.add_argument("--twin-options", metavar="YAML", help="TwinPredictorOptions for --predictor mujoco")
     s.add_argument("--horizon", type=float, default=0.0, help="predict this far past each estimate [s]")
     s.add_argument("--lockstep", action="store_true", help="the vehicle steps on simulation time (shared clock)")
     s.add_argument("--max-seconds", type=float, help="stop after this many wall-clock seconds")
     s.add_argument("--idle-exit", type=float, help="stop after this many seconds without a message")
-    s.add_argument("--vehicle-system-id", type=int, default=1)
+    s.add_argument("--vehicle-system-id", type=int, default=1, help="the MAVLink system id of the vehicle to serve")
     add_link_arguments(s)
     s.set_defaults(func=run)
     return p

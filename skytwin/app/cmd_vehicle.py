@@ -41,7 +41,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "(default: the dataset's gps0/sensor.yaml)")
     p.add_argument("--component-id", type=int, default=1, help="1 = standing in for the autopilot (default), "
                    "197 = onboard computer beside a real autopilot")
-    p.add_argument("--system-id", type=int, default=1)
+    p.add_argument("--system-id", type=int, default=1, help="this vehicle's MAVLink system id")
     p.add_argument("--speed", type=float, default=1.0, help="replay speed (1 = real time)")
     p.add_argument("--lockstep", action="store_true", help="step on simulation time, waiting for the twin's "
                    "answer to each estimate (deterministic, offline)")
