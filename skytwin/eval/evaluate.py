@@ -11,6 +11,8 @@ Per trajectory (method name = file stem, e.g. `gps_vo_imu.txt` → `gps_vo_imu`)
   yaw and translation, where its covariance starts, not after a whole-trajectory fit that the covariance
   does not describe); None without a cov file;
 - `fault_windows`: max and RMSE of the `ate_m` error inside `gps0/faults.csv` windows (None if none);
+- `camera_fault_windows`: the same inside the union of `cam0/faults.csv` windows (the scenario's camera
+  faults, in true exposure time [s]; None without any, or where no pose falls inside one);
 - `outside_faults_rmse_m`: its RMSE outside them;
 - `after_faults_rmse_m`: its RMSE over [end + 30 s, end + 60 s) after each window, outside every window (None
   if the flight ends before); `lifecycle`: the fault lifecycle from a `.decisions.csv` beside the trajectory
@@ -83,9 +85,19 @@ def _finite_or_none(value: float | None) -> float | None:
     return None if value is None or not np.isfinite(value) else round(float(value), 6)
 
 
+def _window_stats(norms: np.ndarray, inside: np.ndarray) -> dict[str, float | None] | None:
+    """`{max_m, rmse_m}` of the error norms [m] where `inside` holds; None where it holds nowhere."""
+    if not inside.any():
+        return None
+    return {"max_m": _finite_or_none(norms[inside].max()), "rmse_m": _finite_or_none(rmse(norms[inside]))}
+
+
 def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]], name: str | None = None,
-                     frame: str | None = None) -> MethodResult:
-    """Score one TUM trajectory (and its `.cov.csv` if present) against ground truth arrays."""
+                     frame: str | None = None,
+                     camera_windows: list[tuple[float, float]] | None = None) -> MethodResult:
+    """Score one TUM trajectory (and its `.cov.csv` if present) against ground truth arrays.
+
+    `windows` are the GPS fault windows, `camera_windows` the camera fault windows ([start, end) [s])."""
     path = Path(path)
     name = name or path.stem
     try:
@@ -140,10 +152,10 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         "rpe_1m": _finite_or_none(rpe_translation_rmse(t, p_ref, q_ref, p_for_rpe, q_for_rpe, 1.0)),
         "rpe_10m": _finite_or_none(rpe_translation_rmse(t, p_ref, q_ref, p_for_rpe, q_for_rpe, 10.0)),
         "nees_mean": _finite_or_none(nees_mean),
-        "fault_windows": ({"max_m": _finite_or_none(norms[inside].max()),
-                           "rmse_m": _finite_or_none(rmse(norms[inside]))} if inside.any() else None),
+        "fault_windows": _window_stats(norms, inside),
         "outside_faults_rmse_m": _finite_or_none(rmse(norms[~inside])) if (~inside).any() else None,
         **_after_faults(t, norms, inside, windows, path),
+        "camera_fault_windows": _window_stats(norms, window_mask(t, camera_windows or [])),
         **coverage(traj.t, t, truth.t),
     }
     return MethodResult(name, metrics, t, err, sigma, aligned)
@@ -218,12 +230,15 @@ def evaluate(dataset: str | Path, trajectories: list[str | Path], frames: dict[s
     try:
         truth = reader.groundtruth()
         faults = reader.faults()
+        camera_faults = reader.camera_faults()
     except DatasetError as error:
         raise EvalError(f"{dataset}: cannot read the truth ({error})") from None
     windows = [(f.t_start_s, f.t_end_s) for f in faults]
+    camera_windows = [(f.t_start_s, f.t_end_s) for f in camera_faults]
     results: list[MethodResult] = []
     for path in trajectories:
-        result = score_trajectory(path, truth, windows, frame=declared_frame(Path(path).stem, frames))
+        result = score_trajectory(path, truth, windows, frame=declared_frame(Path(path).stem, frames),
+                                  camera_windows=camera_windows)
         if min_coverage is not None:
             require_coverage(path, result.metrics, f"{reader.root}/mav0/state_groundtruth_estimate0", min_coverage)
         if any(r.name == result.name for r in results):

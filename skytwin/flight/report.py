@@ -245,15 +245,18 @@ def _fmt(v) -> str:
 
 def metrics_table(metrics: dict) -> str:
     rows = ["| method | ATE [m] | ATE aligned [m] | RPE 1 m | RPE 10 m | NEES (3 dof) | fault max [m] | "
-            "fault RMSE [m] | outside faults RMSE [m] |", "|---|---|---|---|---|---|---|---|---|"]
+            "fault RMSE [m] | outside faults RMSE [m] | camera-fault max [m] | camera-fault RMSE [m] |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     partial = set(partial_methods(metrics["methods"]))
     for name, m in metrics["methods"].items():
         fw = m.get("fault_windows") or {}
+        cw = m.get("camera_fault_windows") or {}
         label = (f"{name} (PARTIAL: {m['trajectory_coverage']:.0%} of its poses, {m['truth_coverage']:.0%} of the "
                  "truth)") if name in partial else name
         rows.append(f"| {label} | {_fmt(m['ate_m'])} | {_fmt(m['ate_aligned_m'])} | {_fmt(m['rpe_1m'])} | "
                     f"{_fmt(m['rpe_10m'])} | {_fmt(m['nees_mean'])} | {_fmt(fw.get('max_m'))} | "
-                    f"{_fmt(fw.get('rmse_m'))} | {_fmt(m['outside_faults_rmse_m'])} |")
+                    f"{_fmt(fw.get('rmse_m'))} | {_fmt(m['outside_faults_rmse_m'])} | {_fmt(cw.get('max_m'))} | "
+                    f"{_fmt(cw.get('rmse_m'))} |")
     return "\n".join(rows)
 
 

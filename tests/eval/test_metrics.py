@@ -18,7 +18,7 @@ from skytwin.io.trajectory import write_tum_estimates
 from skytwin.io.truth import TruthReader
 
 SCHEMA = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
-          "poses_matched", "trajectory_coverage", "truth_coverage"}
+          "camera_fault_windows", "poses_matched", "trajectory_coverage", "truth_coverage"}
 
 
 def make_estimate(dataset, path, *, yaw_deg=0.0, offset=(0.0, 0.0, 0.0), noise=0.3, seed=0, rate_hz=10.0,

@@ -58,7 +58,7 @@ def test_metrics_schema_and_loose_ordering(run_out) -> None:
     assert m["prediction"]["0.1"]["twin"] < m["prediction"]["3.0"]["twin"]  # errors grow with the horizon
     assert set(m["methods"]) == set(METHODS)
     keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
-            "poses_matched", "trajectory_coverage", "truth_coverage"}
+            "camera_fault_windows", "poses_matched", "trajectory_coverage", "truth_coverage"}
     keys |= {"after_faults_rmse_m"} if m["scenario"]["faults"] else set()  # the scenario has windows
     for name, entry in m["methods"].items():
         assert set(entry) == keys | ({"lifecycle"} if name == "gps_vo_imu_twin" else set()), name
