@@ -9,7 +9,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "eval", help="score trajectories against truth (ATE, RPE, NEES, fault windows) into metrics.json",
         description="Score TUM trajectories (method name = file stem; a NAME.cov.csv beside each gives NEES) "
-        "against the dataset's ground truth and gps0/faults.csv. ATE is evo's APE translation RMSE, unaligned "
+        "against the dataset's ground truth, and inside the fault windows of gps0/faults.csv and cam0/faults.csv. "
+        "ATE is evo's APE translation RMSE, unaligned "
         "for a method in world ENU, SE(3)-aligned for one in its own gauge (VIO alone). Our methods declare "
         "their frame (vo_imu: gauge; gps_imu, gps_vo_imu, gps_vo_imu_naive, gps_vo_imu_twin: ENU); give any "
         "other trajectory's with --frame NAME=enu|gauge.",
