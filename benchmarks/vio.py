@@ -114,31 +114,12 @@ def run_vio(dataset: Path, calibration: str = "row-time") -> dict:
 def calibration_errors(dataset: Path, calibration, after_s: float = 30.0) -> dict | None:
     """The written prior's and the online estimate's errors against truth/calibration.yaml (evaluation only):
     time offset [ms] and mount rotation [deg], at the first solve ≥ `after_s` into the flight and at the end."""
-    truth = TruthReader(dataset).calibration()
-    reader = EurocReader(dataset)
-    if truth is None or not calibration.history:
+    from skytwin.eval.calibration import calibration_errors as errors
+    from skytwin.vio.calibration import calibration_table
+
+    if not calibration.history:
         return None
-    cam_true, cam_written = truth["cam0"], reader.sensor_yaml("cam0")
-
-    def rotation(T) -> Rotation:
-        return Rotation.from_matrix(np.asarray(T["data"] if isinstance(T, dict) else T, float).reshape(4, 4)[:3, :3])
-
-    R_true = rotation(cam_true["T_BS"])
-    shift_true = float(cam_true["timeshift_cam_imu"])
-    shift_written = float(cam_written.get("timeshift_cam_imu", 0.0))
-    t_first = calibration.history[0].t
-    out = {"prior": {"time_offset_ms": 1e3 * (shift_written - shift_true),
-                     "rotation_deg": float(np.degrees((rotation(cam_written["T_BS"]) * R_true.inv()).magnitude()))}}
-    for label, estimate in (("at_30s", next((h for h in calibration.history if h.t - t_first >= after_s), None)),
-                            ("final", calibration.history[-1])):
-        if estimate is None:
-            continue
-        out[label] = {"time_offset_ms": 1e3 * (shift_written + estimate.time_offset_s - shift_true),
-                      "time_offset_sigma_ms": 1e3 * estimate.time_offset_sigma_s,
-                      "rotation_deg": float(np.degrees((Rotation.from_matrix(estimate.R_body_camera)
-                                                        * R_true.inv()).magnitude())),
-                      "rotation_sigma_deg": float(np.degrees(np.max(estimate.rotation_sigma_rad)))}
-    return out
+    return errors(dataset, *calibration_table(calibration), after_s=after_s)
 
 
 def run_cv_odometry(dataset: Path, relaxed: bool = False) -> dict:

@@ -39,6 +39,7 @@ from skytwin.fusion.gps import GpsTrack
 from skytwin.fusion.options import PoseGraphOptions
 from skytwin.fusion.pose_graph import FixRecord, GpsVioGraph
 from skytwin.fusion.vio_track import VioTrack, pose3
+from skytwin.vio.calibration import OnlineCalibration
 from skytwin.vio.estimator import Vio
 from skytwin.vio.options import VioConfig
 from skytwin.vio.propagation import Propagator
@@ -70,6 +71,7 @@ class OnlineResult:
     smoothed: dict[str, list[PoseEstimate]]
     fixes: dict[str, list[FixRecord]]
     stats: dict = field(default_factory=dict)
+    calibration: OnlineCalibration | None = None  #: the VIO's online camera–IMU calibration (its solves)
 
 
 class OnlineGpsVio:
@@ -234,4 +236,4 @@ class OnlineGpsVio:
             result = graph.finish()
             smoothed[name], fixes[name] = result.smoothed, result.fixes
             stats[name] = result.stats
-        return OnlineResult(self.vio_keyframes, self.causal, smoothed, fixes, stats)
+        return OnlineResult(self.vio_keyframes, self.causal, smoothed, fixes, stats, self.vio.calibration)

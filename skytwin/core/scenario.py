@@ -410,6 +410,13 @@ class Scenario(StrictModel):
     #: the twin EKF's Q, R, gating and drift-detector parameters (`skytwin.core.twin_ekf_options.TwinEkfOptions`
     #: fields, over the closed loop's defaults); checked by `skytwin run` before it flies
     twin_ekf: dict[str, Any] = Field(default_factory=dict)
+    #: the other estimators' options over the closed loop's defaults, checked by `skytwin run` before it flies
+    #: (the core imports no estimator): `vio` (`skytwin.vio.options.VioConfig` fields, one level merged, e.g.
+    #: `{calibration: {time_offset: true}}`), `pose_graph` (`skytwin.fusion.options.PoseGraphOptions`, both
+    #: graphs) and `gps_imu` (`skytwin.fusion.options.GpsImuOptions`)
+    vio: dict[str, Any] = Field(default_factory=dict)
+    pose_graph: dict[str, Any] = Field(default_factory=dict)
+    gps_imu: dict[str, Any] = Field(default_factory=dict)
 
     @field_validator("sensor_realism", mode="before")
     @classmethod
@@ -448,6 +455,9 @@ class Scenario(StrictModel):
             data.pop("sensor_realism")
         if not self.camera_faults:
             data.pop("camera_faults")
+        for section in ESTIMATOR_SECTIONS:
+            if not data[section]:
+                data.pop(section)
         return data
 
     def rng(self, stream: str) -> np.random.Generator:
@@ -464,8 +474,11 @@ class Scenario(StrictModel):
         return validate(Scenario, data, f"scenario {self.name!r} overrides")
 
 
+#: the estimator option sections `Scenario` carries for `skytwin run` (besides `twin_ekf`)
+ESTIMATOR_SECTIONS = ("vio", "pose_graph", "gps_imu")
 #: what a truth/scenario.yaml without these keys meant when it was written (before they existed)
-_TRUTH_ABSENT: dict[str, Any] = {"calibration": "perfect", "sensor_realism": "off", "camera_faults": []}
+_TRUTH_ABSENT: dict[str, Any] = {"calibration": "perfect", "sensor_realism": "off", "camera_faults": [],
+                                 "vio": {}, "pose_graph": {}, "gps_imu": {}}
 #: top-level keys a truth/scenario.yaml may lack (`Scenario.truth_dump` leaves them out at their older values)
 TRUTH_OPTIONAL = tuple(_TRUTH_ABSENT)
 

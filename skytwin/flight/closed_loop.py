@@ -105,6 +105,56 @@ def twin_ekf_options(scenario: Scenario, options: LoopOptions):
     return validate(TwinEkfOptions, data, f"scenario {scenario.name!r}: twin_ekf")
 
 
+def pose_graph_options(scenario: Scenario):
+    """Both pose graphs' PoseGraphOptions: the launch pad's height, then the scenario's `pose_graph`."""
+    from skytwin.core.config import validate
+    from skytwin.fusion.options import PoseGraphOptions
+
+    return validate(PoseGraphOptions, {"takeoff_height_m": takeoff_height_m(), **scenario.pose_graph},
+                    f"scenario {scenario.name!r}: pose_graph")
+
+
+def gps_imu_options(scenario: Scenario):
+    """`gps_imu`'s GpsImuOptions: its defaults, then the scenario's `gps_imu`."""
+    from skytwin.core.config import validate
+    from skytwin.fusion.options import GpsImuOptions
+
+    return validate(GpsImuOptions, scenario.gps_imu, f"scenario {scenario.name!r}: gps_imu")
+
+
+def vio_config(rig):
+    """The online VIO's VioConfig: what the rig's written calibration says (the camera mount, the IMU's
+    datasheet noise, cam0's time shift and shutter), then the scenario's `vio`, merged one level deep."""
+    from skytwin.core.config import validate_merged
+    from skytwin.vio.options import VioConfig, camera_calibration_prior
+
+    noise = rig.written_imu_noise()
+    imu = {k: float(v) for k, v in noise.items() if k in ("gyroscope_noise_density", "accelerometer_noise_density",
+                                                          "gyroscope_random_walk", "accelerometer_random_walk",
+                                                          "rate_hz")}
+    calibration = camera_calibration_prior(rig.written_camera_keys(), "closed-loop cam0 keys")
+    data = {"T_body_camera": rig.T_body_camera.tolist(), "imu": imu, "calibration": calibration}
+    overrides = rig.scenario.vio
+    for key, value in overrides.items():
+        data[key] = {**data[key], **value} if isinstance(value, dict) and isinstance(data.get(key), dict) else value
+    return validate_merged(VioConfig, data, overrides, "closed-loop VIO config", f"scenario {rig.scenario.name!r}: vio")
+
+
+def check_estimator_options(scenario: Scenario) -> None:
+    """A ConfigError naming the scenario's section and field for any bad estimator option (`twin_ekf`, `vio`,
+    `pose_graph`, `gps_imu`), before anything flies."""
+    from skytwin.core.config import validate_merged
+    from skytwin.vio.options import VioConfig
+
+    twin_ekf_options(scenario, LoopOptions())
+    pose_graph_options(scenario)
+    gps_imu_options(scenario)
+    data = VioConfig().model_dump()
+    for key, value in scenario.vio.items():
+        data[key] = {**data[key], **value} if isinstance(value, dict) and isinstance(data.get(key), dict) else value
+    validate_merged(VioConfig, data, scenario.vio, "VIO defaults", f"scenario {scenario.name!r}: vio")
+
+
 def takeoff_height_m() -> float:
     """The body's ENU height [m] on the launch pad: the ground there plus the nominal model's rest height."""
     from skytwin.vehicle.params import load_nominal_params
@@ -117,23 +167,13 @@ def online_estimator(rig):
     IMU's datasheet noise, the camera's written time shift and shutter, the receiver latency, the local
     declination (as a dataset's sensor.yaml files say), and the launch pad (the ground at ENU height 0, from
     the site's survey like the origin, the body resting on its box: the nominal model's height, not the
-    truth's); never the vehicle's truth."""
+    truth's), with the scenario's `vio` and `pose_graph` options over those; never the vehicle's truth."""
     from skytwin.fusion.online import OnlineGpsVio
-    from skytwin.fusion.options import PoseGraphOptions
-    from skytwin.vio.options import VioConfig, camera_calibration_prior
 
     scenario = rig.scenario
-    noise = rig.written_imu_noise()
-    imu = {k: float(v) for k, v in noise.items() if k in ("gyroscope_noise_density", "accelerometer_noise_density",
-                                                          "gyroscope_random_walk", "accelerometer_random_walk",
-                                                          "rate_hz")}
-    calibration = camera_calibration_prior(rig.written_camera_keys(), "closed-loop cam0 keys")
-    vio_config = VioConfig.from_dict({"T_body_camera": rig.T_body_camera.tolist(), "imu": imu,
-                                      "calibration": calibration}, "closed-loop VIO config")
     origin = {"latitude": float(scenario.origin.latitude), "longitude": float(scenario.origin.longitude),
               "altitude": float(scenario.origin.altitude)}
-    return OnlineGpsVio(vio_config, origin, float(scenario.gps.latency_s),
-                        PoseGraphOptions(takeoff_height_m=takeoff_height_m()),
+    return OnlineGpsVio(vio_config(rig), origin, float(scenario.gps.latency_s), pose_graph_options(scenario),
                         declination_deg=float(scenario.mag.declination_deg))
 
 

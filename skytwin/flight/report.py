@@ -281,6 +281,30 @@ def prediction_section(metrics: dict) -> list[str]:
     return md + [""]
 
 
+def calibration_section(metrics: dict) -> list[str]:
+    """The VIO's camera–IMU calibration against the rig's truth (metrics.json `vio_calibration`): what the
+    written calibration the VIO started from was off by, and where its online estimate ended."""
+    cal = metrics.get("vio_calibration")
+    if not cal or not cal.get("errors"):
+        return []
+    errors, estimated = cal["errors"], cal["estimated"]
+    states = [name.replace("_", " ") for name, on in estimated.items() if on]
+    md = ["## VIO calibration", "",
+          "Errors against the rig's true calibration (truth/calibration.yaml, which the VIO never reads) of the "
+          "written one in cam0/sensor.yaml, the VIO's prior, and of the VIO's online estimate ± its 1σ. "
+          + (f"Estimated online: {', '.join(states)} (every solve in trajectories/vo_imu.calibration.csv)."
+             if states else "Online estimation is off (the scenario's `vio: {calibration: {time_offset: true, "
+             "extrinsic_rotation: true}}` switches it on): the VIO flew on the written calibration."), "",
+          "| | time offset error [ms] | mount rotation error [deg] |", "|---|---|---|",
+          f"| written (prior) | {errors['prior']['time_offset_ms']:.2f} | {errors['prior']['rotation_deg']:.3f} |"]
+    for label, title in (("at_30s", "estimate, 30 s in"), ("final", "estimate, end")):
+        e = errors.get(label)
+        if e:
+            md.append(f"| {title} (t = {e['t_s']:.0f} s) | {e['time_offset_ms']:.2f} ± {e['time_offset_sigma_ms']:.2f}"
+                      f" | {e['rotation_deg']:.3f} ± {e['rotation_sigma_deg']:.3f} |")
+    return md + [""]
+
+
 def lifecycle_section(out: Path, metrics: dict) -> list[str]:
     """The twin EKF's fault lifecycle: its figures from metrics.json and every transition, with its reason,
     from the decisions file (a user reads here when the filter stopped and started trusting the GPS)."""
@@ -361,6 +385,7 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
           "read here, to score.", ""]
     md += prediction_section(metrics)
     md += lifecycle_section(out, metrics)
+    md += calibration_section(metrics)
     for title, text, img in sections:
         md += [f"## {title}", "", text, ""]
         if img is not None:

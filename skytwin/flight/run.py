@@ -84,9 +84,11 @@ class RunResult:
 
 
 # ---- stage 2: the methods' trajectories -------------------------------------------------------------------------
-def collect_methods(dataset: Path, flight, progress: bool = True) -> dict:
+def collect_methods(dataset: Path, flight, scenario: Scenario, progress: bool = True) -> dict:
     """{name: FusionResult} for every method of the flight: `vo_imu`, `gps_vo_imu`, `gps_vo_imu_naive` and
-    `gps_vo_imu_twin` as they ran online in the loop; `gps_imu` over the recorded dataset (coverage checked)."""
+    `gps_vo_imu_twin` as they ran online in the loop; `gps_imu` over the recorded dataset (coverage checked),
+    both with the scenario's estimator options."""
+    from skytwin.flight.closed_loop import gps_imu_options, pose_graph_options
     from skytwin.fusion import run as fr
     from skytwin.fusion.vio_track import VioTrack
 
@@ -94,9 +96,9 @@ def collect_methods(dataset: Path, flight, progress: bool = True) -> dict:
     vio_track = VioTrack.from_estimates(online.vio_keyframes)
     bar = progress_bar(progress, "2/3 gps_imu + vo_imu", 2, "methods")
     try:
-        out = {"gps_imu": fr.fuse_gps_imu(dataset)}
+        out = {"gps_imu": fr.fuse_gps_imu(dataset, gps_imu_options(scenario))}
         bar.update(1)
-        out["vo_imu"] = fr.vo_imu_in_enu(dataset, vio_track)
+        out["vo_imu"] = fr.vo_imu_in_enu(dataset, vio_track, pose_graph_options(scenario))
         bar.update(1)
     finally:
         bar.close()
@@ -142,9 +144,9 @@ def load_run_scenario(name: str, duration_s: float | None, seed: int | None) -> 
                     scenario.name, scenario.duration_s, scenario.duration_s)
         duration_s = scenario.duration_s
     scenario = scenario.with_overrides(duration_s=duration_s, seed=seed)
-    from skytwin.flight.closed_loop import LoopOptions, twin_ekf_options
+    from skytwin.flight.closed_loop import check_estimator_options
 
-    twin_ekf_options(scenario, LoopOptions())  # a bad twin_ekf field fails here, before anything flies
+    check_estimator_options(scenario)  # a bad estimator option fails here, before anything flies
     return scenario
 
 
@@ -213,7 +215,7 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     flight = fly(scenario, work / "dataset", work, loop, progress=options.progress, pacer=pacer)
     lap("flight", t0)
     t0 = time.perf_counter()
-    fused = collect_methods(flight.dataset, flight, options.progress)
+    fused = collect_methods(flight.dataset, flight, scenario, options.progress)
     lap("methods", t0)
     t0 = time.perf_counter()
     bar = progress_bar(options.progress, "3/3 eval + report", 2, "steps")
@@ -224,6 +226,7 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     metrics["prediction"] = prediction_scores(flight, scenario, loop.setpoint_rate_hz)
     lap("prediction", t0)
     metrics["wind"] = wind_score(work / "trajectories" / "wind.csv", flight.dataset)
+    metrics["vio_calibration"] = vio_calibration_score(flight)
     t0 = time.perf_counter()
     settings, metrics["scenario"]["flight"] = flight_summary(flight, scenario, options)
     if options.realtime:  # how far the paced flight fell behind sensor time (0 = kept real time)
@@ -253,6 +256,21 @@ def wind_score(wind_csv: Path, dataset: Path) -> dict:
     return wind_rmse_h(est.t, est.wind_world, truth.t, truth.wind_world)
 
 
+def vio_calibration_score(flight) -> dict:
+    """metrics.json `vio_calibration`: which calibration states the online VIO estimated, and the written
+    prior's and (when estimated) the estimate's errors against the rig's truth (`skytwin.eval.calibration`;
+    `errors` None where the dataset has no camera truth)."""
+    from skytwin.eval.calibration import calibration_errors
+    from skytwin.vio.calibration import calibration_table
+
+    calibration = flight.online.calibration
+    o = calibration.options if calibration is not None else None
+    estimated = {"time_offset": bool(o and o.time_offset), "extrinsic_rotation": bool(o and o.extrinsic_rotation)}
+    table = calibration_table(calibration) if calibration is not None and calibration.enabled \
+        else (np.zeros(0), np.zeros((0, 7)), np.zeros((0, 7)))
+    return {"estimated": estimated, "errors": calibration_errors(flight.dataset, *table)}
+
+
 def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
     """Every method's causal trajectory + covariance and the files its table entry lists (the pose graphs'
     per-fix decisions, the twin EKF's per-step records), the wind estimate (`wind.csv`) and the body's ground
@@ -274,6 +292,12 @@ def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
         if "decisions.csv" in entry.outputs:  # the twin EKF's NIS, CUSUM and fault flags, one row per step
             (folder / f"{name}.decisions.csv").write_text(records_csv_text(flight.ekf_records))
     write_wind_csv(folder / "wind.csv", flight.wind_estimates)
+    calibration = flight.online.calibration
+    if calibration is not None and calibration.enabled:  # the VIO's online calibration, as `skytwin vio` writes it
+        from skytwin.io.calibration_csv import calibration_path, write_calibration_csv
+        from skytwin.vio.calibration import calibration_table
+
+        write_calibration_csv(calibration_path(folder / "vo_imu.txt"), *calibration_table(calibration))
     gt = TruthReader(flight.dataset).groundtruth()
     write_tum(folder / "groundtruth.txt", gt.t, gt.position_world, gt.quat_wxyz)
     return paths

@@ -9,8 +9,9 @@
       dataset: none                    # or one of `skytwin run`'s flags: duration, measurement, dataset
     max_attempts: 2
 
-Every override is validated by the scenario's pydantic model (and `twin_ekf.*` by TwinEkfOptions) when the
-cells are planned, so a bad value fails before anything runs, with a ConfigError naming the field path.
+Every override is validated by the scenario's pydantic model (`twin_ekf.*` by TwinEkfOptions, and `vio.*`,
+`pose_graph.*`, `gps_imu.*` by their estimators' options) when the cells are planned, so a bad value fails
+before anything runs, with a ConfigError naming the field path.
 """
 
 from __future__ import annotations
@@ -154,6 +155,12 @@ def apply_options(base: Scenario, options: dict[str, Any], source: str) -> tuple
             set_dotted(data, path, value, source)
     scenario = validate(Scenario, data, source)
     _check_twin_ekf(scenario, source)
+    from skytwin.flight.closed_loop import check_estimator_options
+
+    try:  # the vio, pose_graph and gps_imu sections, as `skytwin run` checks them before flying
+        check_estimator_options(scenario)
+    except ConfigError as error:
+        raise ConfigError(f"{source}: {error}") from None
     return scenario, validate(RunFlags, flags, f"{source} (run flags)")
 
 
