@@ -87,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gps-every", type=int, default=10)
     parser.add_argument("--work", type=Path, help="work folder (default: a temporary one)")
     parser.add_argument("--skip-reference", action="store_true")
+    parser.add_argument("--nonholonomic-sigma", type=float, metavar="M_S",
+                        help="pass `skytwin fuse` the car's non-holonomic constraint (the reference has none)")
     parser.add_argument("--skytwin", default=str(Path(sys.executable).with_name("skytwin")))
     args = parser.parse_args(argv)
     work = args.work or Path(tempfile.mkdtemp(prefix="kitti_gps_imu_"))
@@ -113,7 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     causal, smoothed = work / "causal.txt", work / "smoothed.txt"
     start = time.perf_counter()
     proc = subprocess.run([args.skytwin, "fuse", str(dataset), "--mode", "gps_imu", "--out", str(causal),
-                           "--smoothed-out", str(smoothed), "--force"], capture_output=True, text=True)
+                           "--smoothed-out", str(smoothed), "--force",
+                           *(["--nonholonomic-sigma", str(args.nonholonomic_sigma)] if args.nonholonomic_sigma
+                             else [])],
+                          capture_output=True, text=True)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         print(proc.stderr, file=sys.stderr)

@@ -84,6 +84,20 @@ def _biased_gps_error(z: np.ndarray):
     return error
 
 
+def _nonholonomic_error(this, values, H):
+    """Residual: the body-frame lateral and vertical velocity, (Rᵀ·v)_{y,z}, on (X, V); Jacobians
+    [[Rᵀv]×_{y,z} | 0] (right perturbation of the rotation) and (Rᵀ)_{y,z}."""
+    keys = this.keys()
+    pose, v = values.atPose3(keys[0]), values.atVector(keys[1])
+    R = pose.rotation().matrix()
+    v_body = R.T @ v
+    if H is not None:
+        skew = np.array([[0.0, -v_body[2], v_body[1]], [v_body[2], 0.0, -v_body[0]], [-v_body[1], v_body[0], 0.0]])
+        H[0] = np.hstack([skew[1:], np.zeros((2, 3))])
+        H[1] = R.T[1:]
+    return v_body[1:]
+
+
 def _gauss_markov(phi: float):
     """Residual b_j − φ b_{j−1}."""
     def error(this, values, H):
@@ -246,6 +260,9 @@ class GpsImuFuser:
                 graph.add(factor)
         else:
             self.stats["keyframes_without_fix"] += 1
+        if o.nonholonomic_sigma_m_s is not None:  # a wheeled vehicle does not slide sideways or leave the road
+            graph.add(gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, o.nonholonomic_sigma_m_s),
+                                         [X(k), V(k)], _nonholonomic_error))
         for hyp in self.hyps:
             predicted = pim.predict(hyp.nav, hyp.bias)
             values = gtsam.Values()

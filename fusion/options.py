@@ -30,6 +30,9 @@ class GpsImuOptions(StrictModel):
 
     output_rate_hz: float = Field(10.0, ge=10.0, le=400.0)  # causal output grid (contract: ≥ 10 Hz)
     keyframe_max_gap_s: float = Field(1.0, gt=0.0)  # a keyframe at least this often, fix or not
+    # a wheeled ground vehicle (body x forward): 1-σ [m/s] of its body-frame lateral and vertical velocity
+    # at each keyframe, which a car on a road keeps near zero; None (drones) = no such constraint
+    nonholonomic_sigma_m_s: float | None = Field(None, gt=0.0)
     heading_min_baseline_m: float = Field(8.0, gt=0.0)  # horizontal GPS travel before one heading is kept
     heading_candidates: int = Field(8, ge=1)  # yaw hypotheses run side by side until then (360°/n apart)
     heading_max_wait_s: float = Field(60.0, gt=0.0)  # … or after this long without that travel [s]

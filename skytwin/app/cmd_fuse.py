@@ -25,6 +25,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "(default: estimated from the log)")
     parser.add_argument("--gps-bias-tau", type=float, metavar="S",
                         help="gps_imu: correlation time of that bias [s] (default 120)")
+    parser.add_argument("--nonholonomic-sigma", type=float, metavar="M_S",
+                        help="gps_imu on a wheeled ground vehicle (body x forward): 1-σ [m/s] of its sideways and "
+                        "vertical body velocity, which a car on a road keeps near zero (e.g. 0.2); default: off, "
+                        "as for a drone")
     parser.add_argument("--force", action="store_true", help="replace existing output files")
     parser.set_defaults(func=run)
     return parser
@@ -48,7 +52,8 @@ def _gps_imu_options(args):
 
     update = {}
     for flag, key, ok, expected in (("--gps-bias-share", "gps_bias_fraction", lambda v: 0 < v < 1, "in (0, 1)"),
-                                    ("--gps-bias-tau", "gps_bias_tau_s", lambda v: v > 0, "> 0 s")):
+                                    ("--gps-bias-tau", "gps_bias_tau_s", lambda v: v > 0, "> 0 s"),
+                                    ("--nonholonomic-sigma", "nonholonomic_sigma_m_s", lambda v: v > 0, "> 0 m/s")):
         value = getattr(args, flag[2:].replace("-", "_"))
         if value is None:
             continue

@@ -49,7 +49,12 @@ def test_outputs_exist_and_look_complete(run_out) -> None:
 def test_metrics_schema_and_loose_ordering(run_out) -> None:
     out, _ = run_out
     m = json.loads((out / "metrics.json").read_text())
-    assert set(m) == {"scenario", "methods", "prediction", "wind", "timing"}
+    assert set(m) == {"scenario", "methods", "prediction", "wind", "vio_calibration", "timing"}
+    # the realistic rig's written calibration against its truth; the VIO estimates nothing by default
+    assert m["vio_calibration"]["estimated"] == {"time_offset": False, "extrinsic_rotation": False}
+    errors = m["vio_calibration"]["errors"]
+    assert set(errors) == {"prior"} and errors["prior"]["rotation_deg"] > 0
+    assert not (out / "trajectories" / "vo_imu.calibration.csv").exists()
     assert m["wind"] == {"rmse_h_10s_m_s": None, "n_windows": 0}  # scored from 30 s: nothing in 12 s
     assert set(m["prediction"]) == {"0.1", "1.0", "3.0"}
     for h, row in m["prediction"].items():  # 12 s: scored from 5 s, every 1 s, while t + h fits in the flight

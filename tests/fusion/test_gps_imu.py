@@ -118,3 +118,38 @@ def test_gps_imu_coasts_through_a_gps_outage(nocam_dataset, tmp_path, cli):
     assert np.diff(traj.t).max() <= 0.1 + 1e-9
     errors = evaluate(nocam_dataset, [out])[0]["methods"]["gps_imu"]
     assert errors["ate_m"] < 3.0 * _gps_rmse(nocam_dataset)
+
+
+def test_nonholonomic_factor_residual_and_jacobians():
+    """The car constraint's residual is the body-frame sideways and vertical velocity; its Jacobians match
+    numerical derivatives (right perturbation of the pose, world velocity)."""
+    import gtsam
+    from gtsam.symbol_shorthand import V, X
+
+    from skytwin.fusion.gps_imu import _nonholonomic_error
+
+    pose = gtsam.Pose3(gtsam.Rot3.Ypr(0.7, 0.05, -0.03), np.array([1.0, 2.0, 0.5]))
+    v = np.array([3.0, 1.0, 0.2])
+    factor = gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, 0.2), [X(0), V(0)], _nonholonomic_error)
+
+    def residual(p, vel):
+        values = gtsam.Values()
+        values.insert(X(0), p)
+        values.insert(V(0), vel)
+        return factor.unwhitenedError(values)
+
+    np.testing.assert_allclose(residual(pose, v), (pose.rotation().matrix().T @ v)[1:], atol=1e-12)
+    forward = pose.rotation().matrix() @ np.array([4.0, 0.0, 0.0])
+    np.testing.assert_allclose(residual(pose, forward), 0.0, atol=1e-12)  # driving straight ahead costs nothing
+    values = gtsam.Values()
+    values.insert(X(0), pose)
+    values.insert(V(0), v)
+    H = factor.linearize(values).jacobian()[0] * 0.2  # whitened by σ 0.2: undo it
+    numeric = np.zeros((2, 9))
+    for i in range(9):
+        step = np.zeros(9)
+        step[i] = 1e-6
+        p2 = pose.retract(step[:6]) if i < 6 else pose
+        v2 = v + step[6:]
+        numeric[:, i] = (residual(p2, v2) - residual(pose, v)) / 1e-6
+    np.testing.assert_allclose(H, numeric, atol=1e-5)
