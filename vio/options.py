@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from skytwin.core.checks import check_pose
-from skytwin.core.config import StrictModel, validate, validate_merged
+from skytwin.core.config import StrictModel, merge_one_level, validate, validate_merged
 from skytwin.core.errors import CheckError, ConfigError
 from skytwin.core.frames import STANDARD_GRAVITY_M_S2
 
@@ -201,11 +201,7 @@ class VioConfig(StrictModel):
         data: dict[str, Any] = {"T_body_camera": reader.T_BS("cam0").tolist(), "imu": imu,
                                 "calibration": camera_calibration_prior(reader.sensor_yaml("cam0"),
                                                                         f"{reader.root}/cam0/sensor.yaml")}
-        for key, value in overrides.items():
-            if isinstance(value, dict) and isinstance(data.get(key), dict):
-                data[key] = {**data[key], **value}
-            else:
-                data[key] = value
+        data = merge_one_level(data, overrides)
         source = f"{reader.root} (imu0/cam0 sensor.yaml)"
         if overrides_source is not None:
             return validate_merged(cls, data, overrides, source, overrides_source)

@@ -67,6 +67,14 @@ def _given(data: Any, loc: tuple) -> bool:
     return len(loc) == 1 or not isinstance(data[loc[0]], dict) or _given(data[loc[0]], loc[1:])
 
 
+def merge_one_level(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """`data` with `overrides` on top: a mapping given for a mapping updates it, anything else replaces it."""
+    out = dict(data)
+    for key, value in overrides.items():
+        out[key] = {**out[key], **value} if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
 def validate_merged(model: type[ModelT], data: Any, overrides: dict[str, Any], source: str,
                     overrides_source: str) -> ModelT:
     """Validate `data` (which already holds `overrides` merged in), blaming `overrides_source` for errors

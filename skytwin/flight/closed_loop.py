@@ -125,7 +125,7 @@ def gps_imu_options(scenario: Scenario):
 def vio_config(rig):
     """The online VIO's VioConfig: what the rig's written calibration says (the camera mount, the IMU's
     datasheet noise, cam0's time shift and shutter), then the scenario's `vio`, merged one level deep."""
-    from skytwin.core.config import validate_merged
+    from skytwin.core.config import merge_one_level, validate_merged
     from skytwin.vio.options import VioConfig, camera_calibration_prior
 
     noise = rig.written_imu_noise()
@@ -135,24 +135,21 @@ def vio_config(rig):
     calibration = camera_calibration_prior(rig.written_camera_keys(), "closed-loop cam0 keys")
     data = {"T_body_camera": rig.T_body_camera.tolist(), "imu": imu, "calibration": calibration}
     overrides = rig.scenario.vio
-    for key, value in overrides.items():
-        data[key] = {**data[key], **value} if isinstance(value, dict) and isinstance(data.get(key), dict) else value
-    return validate_merged(VioConfig, data, overrides, "closed-loop VIO config", f"scenario {rig.scenario.name!r}: vio")
+    return validate_merged(VioConfig, merge_one_level(data, overrides), overrides, "closed-loop VIO config",
+                           f"scenario {rig.scenario.name!r}: vio")
 
 
 def check_estimator_options(scenario: Scenario) -> None:
     """A ConfigError naming the scenario's section and field for any bad estimator option (`twin_ekf`, `vio`,
     `pose_graph`, `gps_imu`), before anything flies."""
-    from skytwin.core.config import validate_merged
+    from skytwin.core.config import merge_one_level, validate_merged
     from skytwin.vio.options import VioConfig
 
     twin_ekf_options(scenario, LoopOptions())
     pose_graph_options(scenario)
     gps_imu_options(scenario)
-    data = VioConfig().model_dump()
-    for key, value in scenario.vio.items():
-        data[key] = {**data[key], **value} if isinstance(value, dict) and isinstance(data.get(key), dict) else value
-    validate_merged(VioConfig, data, scenario.vio, "VIO defaults", f"scenario {scenario.name!r}: vio")
+    validate_merged(VioConfig, merge_one_level(VioConfig().model_dump(), scenario.vio), scenario.vio, "VIO defaults",
+                    f"scenario {scenario.name!r}: vio")
 
 
 def takeoff_height_m() -> float:
