@@ -428,31 +428,39 @@ class TwinEkf:
                 self.last_velocity_t = float(z.t)
         if position:
             self._position(z, rec)
+        elif len(self.position_axes) < 3 and np.isfinite(z.position_world).all():
+            self._height(z)  # a replay drops the horizontal fixes; the height is not under that lifecycle
 
-    def _height(self, nu: np.ndarray, H: np.ndarray, Rm: np.ndarray) -> None:
-        """The fix's height on its own χ²₁ gate (raw fixes; see `position_axes`)."""
+    def _fix_terms(self, z: PoseEstimate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ν, H, R) of a position measurement on all three axes (with the receiver-bias state on raw fixes)."""
+        H_all = np.zeros((3, self.n))
+        H_all[:, :3] = np.eye(3)
+        nu_all = np.asarray(z.position_world, dtype=float) - self.p
+        if self.gps_bias_state:  # z = p + b_gps + white
+            H_all[:, 12:] = np.eye(3)
+            nu_all = nu_all - self.bg
+        return nu_all, H_all, self.position_r(z)
+
+    def _height(self, z: PoseEstimate) -> None:
+        """The fix's height on its own χ²₁ gate (raw fixes; see `position_axes`), whatever the horizontal fault
+        state: the faults the lifecycle watches are horizontal, and without the fix's height the height rides
+        on the VIO's vertical velocity alone, whose drift has no bound."""
+        nu_all, H_all, R_all = self._fix_terms(z)
+        nu, H, Rm = nu_all[2:], H_all[2:], R_all[2:, 2:]
         nis, _S = self._innovation(nu, H, Rm)
         if nis <= self.height_gate:
             self._update(nu, H, Rm)
 
     def _position(self, z: PoseEstimate, rec: TwinEkfRecord) -> None:
         o = self.options
-        z_p = np.asarray(z.position_world, dtype=float)
-        if not np.isfinite(z_p).all():  # no new fix at this step (raw fixes come at the receiver's rate)
-            rec.decision = "fault_hold" if self.fault else "no_fix"
+        if not np.isfinite(np.asarray(z.position_world, dtype=float)).all():  # no fix at this step (raw fixes
+            rec.decision = "fault_hold" if self.fault else "no_fix"           # come at the receiver's rate)
             return
-        H_all = np.zeros((3, self.n))
-        H_all[:, :3] = np.eye(3)
-        R_all = self.position_r(z)
-        nu_all = z_p - self.p
-        if self.gps_bias_state:  # z = p + b_gps + white
-            H_all[:, 12:] = np.eye(3)
-            nu_all = nu_all - self.bg
         axes = self.position_axes
+        if len(axes) < 3:
+            self._height(z)
+        nu_all, H_all, R_all = self._fix_terms(z)  # after the height update
         H, Rm, nu = H_all[axes], R_all[np.ix_(axes, axes)], nu_all[axes]
-        if len(axes) < 3 and not self.fault:
-            self._height(nu_all[2:], H_all[2:], R_all[2:, 2:])
-            nu = np.asarray(z_p - self.p - self.bg)[axes]  # after the height update
         nis, S = self._innovation(nu, H, Rm)
         rec.nis_position = nis
         passes = nis <= self.position_gate

@@ -213,7 +213,8 @@ def test_body_frame_velocity_measurement() -> None:
 
 
 def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
-              slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1], **overrides):
+              slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1],
+              vertical_velocity_bias: float = 0.0, **overrides):
     """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
     GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
     share and τ, not the filter's defaults) plus white noise plus the paper's faults."""
@@ -224,6 +225,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
     gm = sig * np.sqrt(slow_share) * rng.standard_normal(3)
     profile = {**MEASUREMENT_PROFILES["gps_fixes"], **overrides}
     ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", q_velocity_sigma_m_s=0.5, **profile))
+    ekf.height_errors = []
     ts, err, fix_err = [], [], []
     for k in range(int(round(duration * rate)) + 1):
         t = k * dt
@@ -250,10 +252,12 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             pred = PoseEstimate(t, bp + (p - p0) + (bv - v0) * dt + 0.5 * a_err * dt ** 2, quat(yaw), np.eye(6) * 0.01,
                                 bv + (v - v0) + a_err * dt)
             twin = TwinStep(pred, PoseEstimate(t - dt, bp, quat(yaw0), np.eye(6) * 0.01, bv))
-        vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3))
+        vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3)
+                                                       + [0.0, 0.0, vertical_velocity_bias])
         out = ekf.step(z, twin, velocity_body=vb)
         ts.append(t)
         err.append(float(np.linalg.norm(out.position_world - p)))
+        ekf.height_errors.append(float(out.position_world[2] - p[2]))
     return np.array(ts), np.array(err), np.array(fix_err), ekf
 
 
@@ -309,3 +313,26 @@ def test_raw_fixes_take_the_launch_pad_height() -> None:
     ekf.step(PoseEstimate(0.0, np.array([1.0, 2.0, 4.1]), quat(0.0), cov, None), None)
     assert ekf.p[2] == pytest.approx(0.1) and ekf.bg[2] == pytest.approx(4.0)
     assert ekf.P[2, 2] == pytest.approx(0.01)
+
+
+def test_raw_fixes_keep_the_height_through_a_horizontal_hold() -> None:
+    """The faults the lifecycle watches are horizontal: while the horizontal position is held out, a fix's
+    height still enters (through its own gate), so the height does not ride on the VIO's vertical velocity
+    alone. A VIO 5 cm/s off vertically over the 400-s flight with the ramp's and the step's holds: the height
+    error stays smaller than with the height dropped during holds (BENCHMARKS: the closed loop climbed)."""
+    ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", takeoff_height_m=0.1))
+    cov = np.full((6, 6), np.nan)
+    cov[:3, :3] = np.diag([2.12, 2.12, 3.6]) ** 2
+    cov[3:, 3:] = np.eye(3) * 1e-4
+    ekf.step(PoseEstimate(0.0, np.array([1.0, 2.0, 0.1]), quat(0.0), cov, None), None)
+    ekf.fault, ekf.fault_since = True, 0.0  # a horizontal hold, as after a drift alarm
+    p0, predicted0 = ekf.p.copy(), ekf.p + ekf.bg
+    ekf.step(PoseEstimate(0.1, np.array([6.0, 2.0, 2.1]), quat(0.0), cov, None), None, t=0.1)
+    assert ekf.records[-1].decision == "fault_hold"
+    # the fix's predicted height (position + receiver bias) moved toward the fix's, 2 m up
+    assert (ekf.p + ekf.bg)[2] - predicted0[2] > 0.5
+    assert abs(ekf.p[0] - p0[0]) < 0.05  # the held east did not follow the 5-m jump
+    ts, _err, _fix_err, flight = fly_fixes(seed=4, vertical_velocity_bias=0.05)
+    assert np.array([r.fault for r in flight.records]).sum() * 0.1 > 30.0  # the holds happened
+    height = np.abs(np.array(flight.height_errors))
+    assert height.max() < 12.0  # 18 m with the height dropped during holds
