@@ -20,7 +20,8 @@ from skytwin.core.errors import StudyError
 from skytwin.study.stats import paired, summarize
 
 METRICS = ("ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows.max_m",
-           "fault_windows.rmse_m", "outside_faults_rmse_m", "after_faults_rmse_m", "lifecycle.alarms",
+           "fault_windows.rmse_m", "outside_faults_rmse_m", "after_faults_rmse_m", "camera_fault_windows.max_m",
+           "camera_fault_windows.rmse_m", "lifecycle.alarms",
            "lifecycle.hold_s_max", "lifecycle.accepted_after_max_s")
 NEES_DOF = 3.0  # position NEES of a consistent estimator averages its 3 degrees of freedom
 PAIRS = (("gps_vo_imu_twin", "gps_vo_imu"), ("gps_vo_imu_twin", "gps_vo_imu_naive"))
