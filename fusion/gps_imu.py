@@ -19,7 +19,8 @@ its IMU gaps; `fusion.run` joins the segments).
   `velocity_prior_m_s`: an IMU cannot tell standing from cruising) and the biases.
 - Heading without waiting: `heading_candidates` ISAM2 smoothers start at once from yaws 360°/n apart,
   each with that weak prior, and are fed the same factors. The output is the lowest-cost one; once the
-  GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes), or after `heading_max_wait_s`
+  GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes; 2 with the non-holonomic
+  constraint), or after `heading_max_wait_s`
   (a vehicle standing still: the cost of eight graphs is then not worth paying), the others are dropped.
 - Output between keyframes: the last keyframe's state predicted through the IMU received since
   (covariance: the keyframe marginal plus the preintegration covariance). While several hypotheses
@@ -229,7 +230,11 @@ class GpsImuFuser:
             span = self.gps.enu[fixes][:, :2]
             baseline = float(np.linalg.norm(span - span[0], axis=1).max())
             waited = self.keyframes[-1].t - self.keyframes[0].t
-            if (len(fixes) >= 3 and baseline >= self.o.heading_min_baseline_m) or waited > self.o.heading_max_wait_s:
+            # two fixes fix the heading of a vehicle that moves along its body x (the non-holonomic
+            # constraint); otherwise the velocity and the yaw need a third
+            min_fixes = 2 if self.o.nonholonomic_sigma_m_s is not None else 3
+            if (len(fixes) >= min_fixes and baseline >= self.o.heading_min_baseline_m) \
+                    or waited > self.o.heading_max_wait_s:
                 self.hyps = [self.best]
                 self.stats["heading_resolved_t"] = self.keyframes[-1].t
                 if baseline < self.o.heading_min_baseline_m:
