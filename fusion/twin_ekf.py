@@ -47,6 +47,12 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
   start of the NIS window, and at least `rollback_min_s` back) and replays the steps since, with the
   same twin increments and velocity and attitude updates but without their position measurements.
   Outputs already given are not changed (the output is causal); only the current state is.
+Barometer (`baro` samples per step, `TwinEkfOptions.baro`): the mean ISA altitude of the samples since the
+last step is the height plus a bias, z = p_z − v_z·(t − t̄) + b_baro + white, on a χ²₁ gate of its own; the
+bias is a random walk, a state added at the first sample (b = altitude − p̂_z then, with its covariance: the
+barometer is zeroed where the filter then stands) and started again after `baro_reset_s` outside its gate.
+It is the height's reference between fixes and through every horizontal fault, so the height no longer
+rides on the VIO's vertical velocity, and the receiver's vertical bias becomes observable against it.
 Velocity and attitude come from the VIO side, which the GPS faults do not touch; they are used even
 when the position is rejected, so the loop keeps seeing the real motion. If one of them fails its gate,
 the twin is the suspect: with `reanchor_on_gate` the block is taken from the measurement.
@@ -65,8 +71,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from skytwin.core.atmosphere import isa_altitude_m
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import PoseEstimate
+from skytwin.core.measurements import BaroSample, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.gating import Cusum
 
@@ -97,6 +104,7 @@ class TwinEkfRecord:
     window_alarm: bool = False
     rolled_back: int = 0  #: steps replayed without their position measurement on an alarm
     reanchored: bool = False  #: velocity or attitude taken from the measurement (gate failed)
+    nis_baro: float = float("nan")
     reason: str = ""  #: why, at a transition (alarm, recovery, reset, the twin's re-sync); no commas
 
 
@@ -164,28 +172,39 @@ class TwinEkf:
         self.gps_bias_state = o.measurement == "gps_fixes"
         self.n = 15 if self.gps_bias_state else 12
         self.bg = np.zeros(3)
+        #: the barometer's bias [m] and its index in the state (None until the first sample adds it)
+        self.bb = 0.0
+        self.ib: int | None = None
+        #: the VIO's vertical velocity error [m/s, ENU] and its index (added with the barometer's bias: with an
+        #: absolute height reference between fixes the VIO's slow vertical drift is observable)
+        self.bvz = 0.0
+        self.iv: int | None = None
+        self.baro_gated_since: float | None = None
         self.gps_sigma = np.array([o.r_along_sigma_m, o.r_cross_sigma_m, o.r_vertical_sigma_m])
         self.P = np.eye(self.n)
         self.fault = False
         self.ok_run = 0
         self.prev_twin: PoseEstimate | None = None
         self.records: list[TwinEkfRecord] = []
-        #: (state before the step, measurement, twin step, CUSUM accumulators [g⁺, g⁻] after it)
-        self.history: deque[tuple[tuple, PoseEstimate | None, TwinStep | None, np.ndarray, np.ndarray | None]] = deque(
-            maxlen=self.options.history)
+        #: (state before the step, measurement, twin step, CUSUM accumulators [g⁺, g⁻] after it, body velocity,
+        #: barometer samples)
+        self.history: deque[tuple] = deque(maxlen=self.options.history)
         self._replaying = False
         self._velocity_body: np.ndarray | None = None
+        self._baro: tuple[BaroSample, ...] = ()
         self.last_velocity_t = -np.inf  #: last time a velocity measurement was used [s]
         self.fault_since = np.inf
         self.gated_since: float | None = None
 
     def _snapshot(self) -> tuple:
         return (self.t, self.p.copy(), self.v.copy(), self.R, self.b.copy(), self.P.copy(), self.prev_twin,
-                self.bg.copy())
+                self.bg.copy(), self.bb, self.ib, self.bvz, self.iv, self.baro_gated_since)
 
     def _restore(self, snap: tuple) -> None:
-        self.t, p, v, self.R, b, P, self.prev_twin, bg = snap
+        (self.t, p, v, self.R, b, P, self.prev_twin, bg, self.bb, self.ib, self.bvz, self.iv,
+         self.baro_gated_since) = snap
         self.p, self.v, self.b, self.P, self.bg = p.copy(), v.copy(), b.copy(), P.copy(), bg.copy()
+        self.n = self.P.shape[0]
 
     # -- model ----------------------------------------------------------------------------------------
     def _q(self, dt: float, stale: bool) -> np.ndarray:
@@ -197,6 +216,10 @@ class TwinEkf:
         q = np.concatenate([q, np.full(3, markov_q(o.q_accel_sigma_m_s2, o.q_accel_beta_hz, dt))])
         if self.gps_bias_state:
             q = np.concatenate([q, [markov_q(s, 1.0 / o.gps_bias_tau_s, dt) for s in self._gps_bias_sigma()]])
+        if self.ib is not None:
+            q = np.concatenate([q, [o.baro_bias_walk_m_sqrt_s ** 2 * dt,
+                                    markov_q(o.vio_vertical_velocity_bias_sigma_m_s,
+                                             1.0 / o.vio_vertical_velocity_bias_tau_s, dt)]])
         return np.diag(q)
 
     def _gps_bias_sigma(self) -> np.ndarray:
@@ -215,7 +238,7 @@ class TwinEkf:
         P[:3, :3] = cov[:3, :3] if np.isfinite(cov[:3, :3]).all() else np.eye(3) * o.r_vertical_sigma_m ** 2
         if self.gps_bias_state:  # the first fix's error is split between the position and the receiver's bias
             self.gps_sigma = np.sqrt(np.maximum(np.diag(P[:3, :3]), 1e-6))
-            P[12:, 12:] = np.diag(self._gps_bias_sigma() ** 2)
+            P[12:15, 12:15] = np.diag(self._gps_bias_sigma() ** 2)
             if o.takeoff_height_m is not None:  # on the pad: the height is known, the fix's offset is the bias
                 self.bg[2] = self.p[2] - o.takeoff_height_m
                 self.p[2] = o.takeoff_height_m
@@ -260,7 +283,11 @@ class TwinEkf:
         if self.gps_bias_state:
             phi_g = float(np.exp(-dt / o.gps_bias_tau_s))
             self.bg = phi_g * self.bg
-            F[12:, 12:] = np.eye(3) * phi_g
+            F[12:15, 12:15] = np.eye(3) * phi_g
+        if self.iv is not None:
+            phi_v = float(np.exp(-dt / o.vio_vertical_velocity_bias_tau_s))
+            self.bvz = phi_v * self.bvz
+            F[self.iv, self.iv] = phi_v
         self.P = F @ self.P @ F.T + self._q(dt, stale=not fresh)
         if self.fault:
             self.P[:3, :3] += np.eye(3) * o.fault_q_position_m2_s * dt
@@ -278,7 +305,10 @@ class TwinEkf:
         self.R = Rotation.from_rotvec(dx[6:9]) * self.R
         self.b = self.b + dx[9:12]
         if self.gps_bias_state:
-            self.bg = self.bg + dx[12:]
+            self.bg = self.bg + dx[12:15]
+        if self.ib is not None:
+            self.bb = self.bb + float(dx[self.ib])
+            self.bvz = self.bvz + float(dx[self.iv])
         I_KH = np.eye(self.n) - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ Rm @ K.T  # Joseph form
         self.P = 0.5 * (self.P + self.P.T)
@@ -325,13 +355,17 @@ class TwinEkf:
         return cov * o.r_scale + np.eye(3) * o.r_floor_m ** 2
 
     def step(self, z: PoseEstimate | None, twin: TwinStep | None, t: float | None = None,
-             velocity_body: np.ndarray | None = None) -> PoseEstimate:
+             velocity_body: np.ndarray | None = None, baro: tuple[BaroSample, ...] = ()) -> PoseEstimate:
         """One estimate time: propagate with the twin to z.t (or `t` without a measurement), update, output.
+
+        `baro` are the barometer samples since the previous step (module docstring; ignored unless
+        `options.baro`).
 
         `velocity_body` [m/s, FLU] is a body-frame velocity measurement (a VIO's v_b = R_vioᵀ·v_vio does not
         depend on the VIO's yaw or origin, so it needs no VIO → ENU alignment); it is used when `z` has no
         world velocity. Model h = Rᵀ·v, H_v = R̂ᵀ, H_θ = R̂ᵀ·[v]×."""
         self._velocity_body = None if velocity_body is None else np.asarray(velocity_body, dtype=float)
+        self._baro = tuple(baro) if self.options.baro else ()
         if self.t is None:
             if z is None:
                 raise FusionError("twin EKF: the first step needs a measurement")
@@ -345,10 +379,13 @@ class TwinEkf:
         rec = TwinEkfRecord(t_now, "no_measurement", twin_fresh=fresh)
         if z is not None:
             self._measure(z, rec)
+        else:
+            self._baro_update(rec)
         rec.fault = self.fault
         rec.cusum = self.cusum.level
         self.records.append(rec)
-        self.history.append((snap, z, twin, np.concatenate([self.cusum.pos, self.cusum.neg]), self._velocity_body))
+        self.history.append((snap, z, twin, np.concatenate([self.cusum.pos, self.cusum.neg]), self._velocity_body,
+                             self._baro))
         if rec.decision == "drift_alarm" and self.options.rollback:
             self._rollback(rec)
         return self.output(rec)
@@ -369,13 +406,16 @@ class TwinEkf:
         start = min(start, next((i for i, e in enumerate(entries) if e[0][0] is not None and e[0][0] >= t_min),
                                 start))
         self._restore(entries[start][0])
-        current = self._velocity_body
-        for _snap, z, twin, _acc, velocity_body in entries[start:]:
+        current = self._velocity_body, self._baro
+        for _snap, z, twin, _acc, velocity_body, baro in entries[start:]:
             self.propagate(float(z.t) if z is not None else self.t, twin)
+            self._baro = baro
             if z is not None:
                 self._velocity_body = velocity_body  # each step's own body velocity
                 self._measure(z, TwinEkfRecord(float(z.t), "replay"), position=False)
-        self._velocity_body = current
+            else:
+                self._baro_update(TwinEkfRecord(self.t, "replay"))
+        self._velocity_body, self._baro = current
         rec.rolled_back = len(entries) - start
 
     def _measure(self, z: PoseEstimate, rec: TwinEkfRecord, position: bool = True) -> None:
@@ -397,19 +437,22 @@ class TwinEkf:
             rec.reanchored = True
         if v is None and vb is not None and np.isfinite(vb).all():
             Rt = self.R.as_matrix().T
+            v_vio = self.v + np.array([0.0, 0.0, self.bvz])  # the VIO's world velocity, with its vertical error
             H = np.zeros((3, self.n))
             H[:, 3:6] = Rt
-            H[:, 6:9] = Rt @ np.array([[0.0, -self.v[2], self.v[1]], [self.v[2], 0.0, -self.v[0]],
-                                       [-self.v[1], self.v[0], 0.0]])
+            H[:, 6:9] = Rt @ np.array([[0.0, -v_vio[2], v_vio[1]], [v_vio[2], 0.0, -v_vio[0]],
+                                       [-v_vio[1], v_vio[0], 0.0]])
+            if self.iv is not None:
+                H[:, self.iv] = Rt[:, 2]
             Rm = np.eye(3) * o.r_velocity_sigma_m_s ** 2
-            nu = vb - Rt @ self.v
+            nu = vb - Rt @ v_vio
             rec.nis_velocity, _ = self._innovation(nu, H, Rm)
             if rec.nis_velocity <= self.gate3:
                 self._update(nu, H, Rm)
                 self.last_velocity_t = float(z.t)
             elif o.reanchor_on_gate:  # the twin is the suspect: take the velocity (world = R̂·v_b)
                 self._reanchor(slice(3, 6), self.R.as_matrix() @ Rm @ self.R.as_matrix().T)
-                self.v = self.R.as_matrix() @ vb
+                self.v = self.R.as_matrix() @ vb - np.array([0.0, 0.0, self.bvz])
                 rec.reanchored = True
                 self.last_velocity_t = float(z.t)
         if v is not None:
@@ -426,10 +469,68 @@ class TwinEkf:
                 self.v = v.copy()
                 rec.reanchored = True
                 self.last_velocity_t = float(z.t)
+        self._baro_update(rec)
         if position:
             self._position(z, rec)
         elif len(self.position_axes) < 3 and np.isfinite(z.position_world).all():
             self._height(z)  # a replay drops the horizontal fixes; the height is not under that lifecycle
+
+    def _baro_update(self, rec: TwinEkfRecord) -> None:
+        """This step's barometer samples (module docstring): add the height states at the first, then update."""
+        if not self._baro:
+            return
+        o = self.options
+        altitude = float(np.mean(isa_altitude_m([s.pressure_pa for s in self._baro])))
+        lag = self.t - float(np.mean([s.t for s in self._baro]))  # the samples' mean time is this much earlier
+        H = np.zeros((1, self.n))
+        H[0, 2], H[0, 5] = 1.0, -lag
+        Rm = np.array([[o.baro_sigma_m ** 2]])
+        if self.ib is None:
+            self._add_height_states()
+            H = np.pad(H, ((0, 0), (0, 2)))
+            self._start_baro_bias(altitude - float(H[0] @ self._mean()), H, Rm)
+            return
+        nu = np.array([altitude - (float(H[0] @ self._mean()) + self.bb)])
+        Hb = H.copy()
+        Hb[0, self.ib] = 1.0
+        rec.nis_baro, _ = self._innovation(nu, Hb, Rm)
+        if rec.nis_baro <= self.height_gate:
+            self._update(nu, Hb, Rm)
+            self.baro_gated_since = None
+            return
+        if self.baro_gated_since is None:
+            self.baro_gated_since = self.t
+        if self.t - self.baro_gated_since > o.baro_reset_s:  # a jump (weather, a new sensor): zero it again
+            self._start_baro_bias(float(nu[0]) + self.bb, H, Rm)
+            rec.reason = "; ".join(r for r in (rec.reason, f"baro outside its gate for more than {o.baro_reset_s:g} s:"
+                                                            " bias started again") if r)
+
+    def _mean(self) -> np.ndarray:
+        """The state's mean in error-state order where it is additive (the attitude entries are 0)."""
+        x = np.zeros(self.n)
+        x[:3], x[3:6] = self.p, self.v
+        return x
+
+    def _add_height_states(self) -> None:
+        """Append the barometer's bias (started by `_start_baro_bias`) and the VIO's vertical velocity bias."""
+        o = self.options
+        P = np.zeros((self.n + 2, self.n + 2))
+        P[:self.n, :self.n] = self.P
+        P[self.n + 1, self.n + 1] = o.vio_vertical_velocity_bias_sigma_m_s ** 2
+        self.ib, self.iv, self.n, self.P = self.n, self.n + 1, self.n + 2, P
+        self.bb, self.bvz = 0.0, 0.0
+
+    def _start_baro_bias(self, bias_m: float, H: np.ndarray, Rm: np.ndarray) -> None:
+        """Set the baro bias to b = altitude − H·x (H without the bias): variance and cross terms from that."""
+        J = -H[0].copy()
+        J[self.ib] = 0.0
+        row = J @ self.P
+        row[self.ib] = 0.0
+        self.P[self.ib, :] = row
+        self.P[:, self.ib] = row
+        self.P[self.ib, self.ib] = float(J @ self.P @ J) + float(Rm[0, 0])
+        self.bb = float(bias_m)
+        self.baro_gated_since = None
 
     def _fix_terms(self, z: PoseEstimate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(ν, H, R) of a position measurement on all three axes (with the receiver-bias state on raw fixes)."""
@@ -437,7 +538,7 @@ class TwinEkf:
         H_all[:, :3] = np.eye(3)
         nu_all = np.asarray(z.position_world, dtype=float) - self.p
         if self.gps_bias_state:  # z = p + b_gps + white
-            H_all[:, 12:] = np.eye(3)
+            H_all[:, 12:15] = np.eye(3)
             nu_all = nu_all - self.bg
         return nu_all, H_all, self.position_r(z)
 

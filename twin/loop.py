@@ -69,10 +69,11 @@ class TwinLoop:
         return self.predictors.get(self.twin_name)
 
     def step(self, z: PoseEstimate, measured: PoseEstimate | None = None, velocity_body=None,
-             t: float | None = None) -> TwinLoopStep:
+             t: float | None = None, baro: tuple = ()) -> TwinLoopStep:
         """Fuse the estimate `z` (`measured` is what the EKF fuses, default `z`; `velocity_body` the VIO's
         body-frame velocity [m/s, FLU] for the EKF's velocity update; `t` the step's time when `z` is an
-        older estimate carried forward, which stamps the flagged one)."""
+        older estimate carried forward, which stamps the flagged one; `baro` the barometer samples since the
+        previous step)."""
         sent = flagged(z, t) if self.fault else z
         resync = self.held and not self.fault  # the first unflagged estimate after a hold re-syncs the twin
         self.held = self.fault
@@ -83,18 +84,19 @@ class TwinLoop:
             return TwinLoopStep(None, predictions)
         prediction = predictions.get(self.twin_name)
         out = self.ekf.step(measured if measured is not None else z,
-                            twin_step(prediction, base_before, self.previous), velocity_body=velocity_body)
+                            twin_step(prediction, base_before, self.previous), velocity_body=velocity_body,
+                            baro=baro)
         self.fault, self.previous = out.status == "position_fault", prediction
         if resync and self.ekf.records:
             record = self.ekf.records[-1]
             record.reason = "; ".join(r for r in (record.reason, "twin re-synced to the estimate") if r)
         return TwinLoopStep(out, predictions)
 
-    def coast(self, t: float) -> TwinLoopStep:
+    def coast(self, t: float, baro: tuple = ()) -> TwinLoopStep:
         """No estimate at `t`: the EKF carries on with the twin's prediction alone (if the twin can make one
         without an estimate; a twin over the link answers only estimates)."""
         twin = self.twin
         prediction = twin.predict(t) if twin is not None and twin.predicts_unprompted else None
-        out = self.ekf.step(None, twin_step(prediction, None, self.previous), t=t)
+        out = self.ekf.step(None, twin_step(prediction, None, self.previous), t=t, baro=baro)
         self.previous = prediction
         return TwinLoopStep(out, {self.twin_name: prediction})

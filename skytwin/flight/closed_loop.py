@@ -11,7 +11,8 @@ physics step, in hook order:
 - **wind** (each estimate): the wind filter (`skytwin.fusion.wind`: the twin's nominal drag against the IMU's
   specific force, at the EKF's velocity and attitude) → `wind.csv`; once a second (on whole simulation
   seconds) WIND_COV to the twin over the link.
-- **mag, baro, GPS**: recorded; the magnetometer and GPS also go to the online estimator.
+- **mag, baro, GPS**: recorded; the magnetometer and GPS also go to the online estimator, the barometer's
+  samples to the twin EKF (those since its previous step, at each estimate).
 - **camera** (20 Hz): the frame is rendered now and delivered one camera period later (the renderer's
   pipeline): recorded and handed to the online VIO then.
 
@@ -248,6 +249,7 @@ class ClosedLoop:
         self.armed_at_s = float("nan")
         self.twin_estimates: list[PoseEstimate] = []
         self.samples = None
+        self.baro: list = []  #: barometer samples since the twin EKF's previous step
 
     def wire(self, bar) -> None:
         from skytwin.flight.sinks import DatasetSink, SampleFrames, StreamSink
@@ -256,7 +258,8 @@ class ClosedLoop:
         last_frame_t = round(s.duration_s * s.camera.rate_hz) / s.camera.rate_hz
         stream = StreamSink(mag=est.add_mag, gps=est.add_gps, last_frame_t=last_frame_t,
                             tolerance_s=0.5 / s.camera.rate_hz,
-                            frame=lambda frame, last: est.add_frame(frame, force_keyframe=last))
+                            frame=lambda frame, last: est.add_frame(frame, force_keyframe=last),
+                            baro=self.baro.append)
         step = 1.0 / s.camera.rate_hz
 
         def tick(t: float) -> None:
@@ -293,16 +296,18 @@ class ClosedLoop:
         self.rows["setpoint"].append(_position(self.baseline.predict(t)))
         if z is None and np.isnan(self.armed_at_s):  # not ready yet: nothing to send or fly on (motors off)
             self._record(None, None, None, "not_ready")
+            self.baro.clear()
             return
+        baro, self.baro[:] = tuple(self.baro), []
         if z is None:  # the measurement's estimator failed in flight: the EKF carries on with the twin alone
-            step = self.loop.coast(t)
+            step = self.loop.coast(t, baro)
         else:
             if np.isnan(self.armed_at_s):
                 self.armed_at_s = t
                 log.info("closed loop: estimator ready at t=%.2f s; motors armed", t)
             measured = self.estimator.fixes_measurement(t, z) if raw else \
                 PoseEstimate(t, z.position_world, z.quat_wxyz, z.covariance, None, status=z.status)
-            step = self.loop.step(z, measured=measured, velocity_body=v_body, t=t)
+            step = self.loop.step(z, measured=measured, velocity_body=v_body, t=t, baro=baro)
         out = step.output
         self.source.push(out)
         self.twin_estimates.append(out)

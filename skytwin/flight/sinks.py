@@ -117,19 +117,24 @@ def write_flight_logs(writer, driver) -> None:
 
 
 class StreamSink(Sink):
-    """Hands the streams to in-memory consumers (the online estimators): `mag`, `gps` and `frame` callables,
-    any of them None. `frame` gets `(frame, last)`, `last` True for the flight's final frame."""
+    """Hands the streams to in-memory consumers (the online estimators): `mag`, `baro`, `gps` and `frame`
+    callables, any of them None. `frame` gets `(frame, last)`, `last` True for the flight's final frame."""
 
     def __init__(self, *, mag: Callable | None = None, gps: Callable | None = None,
                  frame: Callable[[RgbdFrame, bool], None] | None = None, last_frame_t: float = float("inf"),
-                 tolerance_s: float = 1e-9) -> None:
+                 tolerance_s: float = 1e-9, baro: Callable | None = None) -> None:
         self._mag, self._gps, self._frame, self.last_frame_t = mag, gps, frame, last_frame_t
+        self._baro = baro
         #: a frame's stamp may differ from its exposure time by the camera–IMU offset and jitter
         self.tolerance_s = tolerance_s
 
     def mag(self, sample) -> None:
         if self._mag is not None:
             self._mag(sample)
+
+    def baro(self, sample) -> None:
+        if self._baro is not None:
+            self._baro(sample)
 
     def gps(self, fix) -> None:
         if self._gps is not None:

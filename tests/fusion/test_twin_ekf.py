@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from skytwin.core.measurements import PoseEstimate
+from skytwin.core.atmosphere import isa_pressure_pa
+from skytwin.core.measurements import BaroSample, PoseEstimate
 from skytwin.core.twin_ekf_options import MEASUREMENT_PROFILES
 from skytwin.fusion.twin_ekf import TwinEkf, TwinEkfOptions, TwinStep, markov_q, paper_position_r, records_csv_text
 
@@ -214,10 +215,12 @@ def test_body_frame_velocity_measurement() -> None:
 
 def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
               slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1],
-              vertical_velocity_bias: float = 0.0, **overrides):
+              vertical_velocity_bias: float = 0.0, baro_origin_m: float | None = None, **overrides):
     """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
     GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
-    share and τ, not the filter's defaults) plus white noise plus the paper's faults."""
+    share and τ, not the filter's defaults) plus white noise plus the paper's faults. With `baro_origin_m`, five
+    barometer samples per step at that site altitude: ISA pressure with its own drift (1.3 m, τ 300 s) and
+    white noise (0.1 m), not the filter's figures."""
     rng = np.random.default_rng(seed)
     rate, dt = 10.0, 0.1
     phi = np.exp(-1.0 / tau_s)
@@ -227,9 +230,17 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
     ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", q_velocity_sigma_m_s=0.5, **profile))
     ekf.height_errors = []
     ts, err, fix_err = [], [], []
+    baro_drift = 1.3 * rng.standard_normal() if baro_origin_m is not None else 0.0
+    baro_phi = np.exp(-0.02 / 300.0)
     for k in range(int(round(duration * rate)) + 1):
         t = k * dt
         p, v, yaw = truth(t)
+        baro = []
+        if baro_origin_m is not None:
+            for j in range(4, -1, -1):
+                baro_drift = baro_phi * baro_drift + 1.3 * np.sqrt(1 - baro_phi ** 2) * rng.standard_normal()
+                height = truth(t - 0.02 * j)[0][2] + baro_drift + 0.1 * rng.standard_normal()
+                baro.append(BaroSample(t - 0.02 * j, float(isa_pressure_pa(baro_origin_m + height))))
         position, cov = np.full(3, np.nan), np.full((6, 6), np.nan)
         cov[3:, 3:] = np.eye(3) * 1e-4
         if k % 10 == 0:
@@ -254,7 +265,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             twin = TwinStep(pred, PoseEstimate(t - dt, bp, quat(yaw0), np.eye(6) * 0.01, bv))
         vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3)
                                                        + [0.0, 0.0, vertical_velocity_bias])
-        out = ekf.step(z, twin, velocity_body=vb)
+        out = ekf.step(z, twin, velocity_body=vb, baro=tuple(baro))
         ts.append(t)
         err.append(float(np.linalg.norm(out.position_world - p)))
         ekf.height_errors.append(float(out.position_world[2] - p[2]))
@@ -336,3 +347,39 @@ def test_raw_fixes_keep_the_height_through_a_horizontal_hold() -> None:
     assert np.array([r.fault for r in flight.records]).sum() * 0.1 > 30.0  # the holds happened
     height = np.abs(np.array(flight.height_errors))
     assert height.max() < 12.0  # 18 m with the height dropped during holds
+
+
+def test_the_barometer_holds_the_height() -> None:
+    """The barometer is the height's reference (a bias state zeroed where the filter stands at its first
+    sample): with the same 5 cm/s vertical VIO error and the paper's holds, the height stays within a few
+    metres over 400 s, and the state gained one entry; without samples the filter keeps its 15 states."""
+    _ts, _err, _fix_err, flight = fly_fixes(seed=4, vertical_velocity_bias=0.05, baro_origin_m=312.0,
+                                            takeoff_height_m=5.0)  # where the synthetic flight starts
+    assert flight.n == 17 and (flight.ib, flight.iv) == (15, 16)
+    assert np.array([r.fault for r in flight.records]).sum() * 0.1 > 30.0  # the holds happened
+    height = np.abs(np.array(flight.height_errors))
+    assert height.max() < 4.0 and np.sqrt(np.mean(height ** 2)) < 1.5  # 17 m and 10.5 m on the fixes alone
+    assert flight.bvz == pytest.approx(0.05, abs=0.02)  # the VIO's vertical error, found
+    assert np.isfinite([r.nis_baro for r in flight.records[20:]]).all()
+    _ts, _err, _fix_err, alone = fly_fixes(seed=4, vertical_velocity_bias=0.05, baro_origin_m=312.0,
+                                           takeoff_height_m=5.0, baro=False)
+    assert alone.n == 15 and alone.ib is None
+    assert np.abs(np.array(alone.height_errors)).max() > 3.0 * height.max()
+
+
+def test_the_barometer_bias_restarts_after_a_jump() -> None:
+    """A pressure jump (weather front, 30 m worth) fails the baro gate; after `baro_reset_s` the bias is
+    started again from the height the filter has, and the samples are used again."""
+    ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", takeoff_height_m=0.0))
+    cov = np.full((6, 6), np.nan)
+    cov[:3, :3] = np.diag([2.0, 2.0, 3.0]) ** 2
+    cov[3:, 3:] = np.eye(3) * 1e-4
+    ekf.step(PoseEstimate(0.0, np.zeros(3), quat(0.0), cov, None), None)
+    for k in range(1, 400):
+        t = 0.1 * k
+        jump = 30.0 if t > 10.0 else 0.0
+        baro = (BaroSample(t, float(isa_pressure_pa(100.0 + jump))),)
+        ekf.step(None, None, t=t, velocity_body=np.zeros(3), baro=baro)
+    reasons = [r.reason for r in ekf.records if "baro" in r.reason]
+    assert len(reasons) == 1 and "bias started again" in reasons[0]
+    assert ekf.records[-1].nis_baro < 1.0 and abs(ekf.p[2]) < 1.0

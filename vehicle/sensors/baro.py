@@ -1,7 +1,6 @@
 """Barometer: ISA static pressure at the vehicle's altitude, white noise and a Gauss–Markov drift.
 
-ISA troposphere (ICAO Doc 7488, valid below 11 km):
-    p(h) = 101325·(1 − 2.25577e−5·h)^5.25588 Pa,  h = origin altitude + world z [m]
+ISA troposphere (`skytwin.core.atmosphere`) at h = origin altitude + world z [m]
 (the origin's ellipsoidal altitude is used as the geopotential altitude; the few tens of metres of
 geoid separation are a constant offset a barometer's user removes anyway). About 12 Pa per metre near
 sea level. Random numbers: 2 normals per sample (white, drift).
@@ -11,22 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from skytwin.core.errors import SensorError
+from skytwin.core.atmosphere import isa_altitude_m, isa_pressure_pa
 from skytwin.core.measurements import BaroSample, BodyState
 from skytwin.core.scenario import BaroConfig
 
-
-def isa_pressure_pa(altitude_m: float | np.ndarray) -> float | np.ndarray:
-    """ISA static pressure [Pa] at geopotential altitude [m] (troposphere)."""
-    h = np.asarray(altitude_m, dtype=float)
-    if np.any(h > 11000.0) or np.any(h < -1000.0):
-        raise SensorError(f"isa_pressure_pa: altitude {h} m outside the ISA troposphere model (−1 km..11 km)")
-    return 101325.0 * (1.0 - 2.25577e-5 * h) ** 5.25588
-
-
-def isa_altitude_m(pressure_pa: float | np.ndarray) -> float | np.ndarray:
-    """Inverse of `isa_pressure_pa` [m]."""
-    return (1.0 - (np.asarray(pressure_pa, dtype=float) / 101325.0) ** (1.0 / 5.25588)) / 2.25577e-5
+__all__ = ["BaroModel", "isa_altitude_m", "isa_pressure_pa"]
 
 
 class BaroModel:
