@@ -26,7 +26,10 @@ its IMU gaps; `fusion.run` joins the segments).
   (covariance: the keyframe marginal plus the preintegration covariance). While several hypotheses
   run, the status is "initialising", and where their dead-reckoned positions disagree by more than
   `hypothesis_spread_m` (the heading matters: the vehicle has moved sideways since the last fix), the
-  position is the GPS's constant-velocity extrapolation instead, not one hypothesis's guess.
+  position is not one hypothesis's guess: after one fix it is the fix itself horizontally, the
+  mean over a uniform heading, with the mixture's covariance; after two, the GPS's constant-velocity
+  extrapolation. The covariance carries the keyframe's joint pose, velocity and bias marginal
+  through the prediction (an unknown speed shows as a position variance growing with Δt²).
 - Smoothed output: one Levenberg–Marquardt pass over the whole graph (every keyframe, the early
   stretch included), started from the ISAM2 estimate, written at the causal grid's times by
   predicting each keyframe's smoothed state through the IMU and spreading the mismatch at the next
@@ -124,6 +127,7 @@ class _Hypothesis:
         self.bias = gtsam.imuBias.ConstantBias()
         self.gps_bias = np.zeros(3)  # last fix's G
         self.cov: np.ndarray | None = None  # last keyframe's world 6×6
+        self.joint: np.ndarray | None = None  # last keyframe's joint 15×15 of (X tangent, V, B)
 
     def cost(self) -> float:
         return float(self.isam.getFactorsUnsafe().error(self.isam.calculateEstimate()))
@@ -135,7 +139,38 @@ class _Hypothesis:
         if with_gps_bias:
             self.gps_bias = self.isam.calculateEstimateVector(G(k))
         if need_cov:
-            self.cov = tangent_to_world(self.isam.marginalCovariance(X(k)), pose.rotation().matrix())
+            self.joint = joint_state_covariance(self.isam, k)
+            self.cov = tangent_to_world(self.joint[:6, :6], pose.rotation().matrix())
+
+
+def joint_state_covariance(isam: gtsam.ISAM2, k: int) -> np.ndarray:
+    """Joint marginal 15×15 of keyframe k: X(k) in its tangent [ω_b rad, v_b m], V(k) world [m/s],
+    B(k) [accel m/s², gyro rad/s]. Dead reckoning from k needs the cross terms: the position error
+    it adds is v·Δt plus the bias and tilt errors integrated, and they are correlated."""
+    keys = [X(k), V(k), B(k)]
+    joint = isam.jointMarginalCovariance(gtsam.KeyVector(keys))
+    out = np.block([[np.atleast_2d(joint.at(a, b)) for b in keys] for a in keys])
+    return 0.5 * (out + out.T)
+
+
+def prediction_jacobian(pim, nav: gtsam.NavState, bias, eps: float = 1e-6) -> np.ndarray:
+    """6×15 ∂(world position [m], world rotation [rad]) of `pim.predict(nav, bias)` with respect to the
+    keyframe state (X tangent, V, B) of `joint_state_covariance`, by forward differences (the predict
+    is linear in v and in the first-order bias correction, and smooth in the pose)."""
+    base = pim.predict(nav, bias).pose()
+    R_t = base.rotation()
+    pose, v = nav.pose(), nav.velocity()
+    acc, gyro = bias.accelerometer(), bias.gyroscope()
+    J = np.zeros((6, 15))
+    for i in range(15):
+        step = np.zeros(15)
+        step[i] = eps
+        n = gtsam.NavState(pose.retract(step[:6]), v + step[6:9])
+        b = gtsam.imuBias.ConstantBias(acc + step[9:12], gyro + step[12:15])
+        out = pim.predict(n, b).pose()
+        J[0:3, i] = (out.translation() - base.translation()) / eps
+        J[3:6, i] = R_t.matrix() @ gtsam.Rot3.Logmap(R_t.between(out.rotation())) / eps
+    return J
 
 
 class GpsImuFuser:
@@ -319,7 +354,8 @@ class GpsImuFuser:
                 changed = True
             if changed or predictor is None:
                 t_k = self.keyframes[-1].t
-                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov)
+                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov,
+                                       joint=self.best.joint)
                 others = [_Predictor(self.params, self.imu, t_k, h.nav, h.bias, np.zeros((6, 6)))
                           for h in self.hyps if h is not self.best]
             estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
@@ -337,14 +373,15 @@ class GpsImuFuser:
 
     def _extrapolated(self, estimate: PoseEstimate) -> PoseEstimate:
         """While the heading is unresolved, the IMU's dead reckoning may run off in any of the hypotheses'
-        directions: the position is the GPS's own constant-velocity extrapolation from its last two
-        fixes instead (the last fix alone at first), with the fixes' covariance plus the distance
-        extrapolated, squared, in every direction. Rotation is the best hypothesis's."""
+        directions. After one fix, the position is `_heading_averaged`; after two, the GPS's own
+        constant-velocity extrapolation from its last two fixes, with the fixes' covariance plus the
+        distance extrapolated, squared, in every direction. Rotation is the best hypothesis's."""
         fixes = [kf for kf in self.keyframes if kf.fix is not None]
         last = fixes[-1]
-        p, v = self.gps.enu[last.fix], np.zeros(3)
-        if len(fixes) >= 2:
-            v = (p - self.gps.enu[fixes[-2].fix]) / (last.t - fixes[-2].t)
+        if len(fixes) == 1:
+            return _heading_averaged(estimate, self.gps.enu[last.fix])
+        p = self.gps.enu[last.fix]
+        v = (p - self.gps.enu[fixes[-2].fix]) / (last.t - fixes[-2].t)
         dt = estimate.t - last.t
         cov = np.array(estimate.covariance)
         cov[:3, :3] = self.gps.covariance(last.fix) + np.eye(3) * (np.linalg.norm(v) * dt + 1.0) ** 2
@@ -423,15 +460,40 @@ def estimate_gps_bias_share(imu: ImuArrays, gps: GpsTrack, noise: ImuNoise, opti
                    "gps_model_fixes": int(inside.sum())}
 
 
+def _heading_averaged(estimate: PoseEstimate, fix_enu: np.ndarray) -> PoseEstimate:
+    """The minimum-mean-square-error position after a single fix, when every heading is as likely.
+
+    `estimate` is one hypothesis's dead reckoning from the fix: horizontal displacement d [m] from
+    `fix_enu` (ENU [m]), position covariance P. The same displacement turned by a uniform yaw about
+    the vertical averages to zero, so the mean is the fix horizontally and the hypothesis's height
+    vertically, and the horizontal covariance is that of the mixture, ½ (tr P_hh + |d|²) I₂ [m²]: the
+    distance the vehicle may have gone, in any direction."""
+    p = np.asarray(estimate.position_world, dtype=float)
+    d = p[:2] - fix_enu[:2]
+    cov = np.array(estimate.covariance, dtype=float)
+    horizontal = 0.5 * (np.trace(cov[:2, :2]) + float(d @ d))
+    cov[:2, :2] = np.eye(2) * horizontal
+    cov[:2, 2] = cov[2, :2] = 0.0
+    cov[:3, 3:] = cov[3:, :3] = 0.0
+    mean = np.array([fix_enu[0], fix_enu[1], p[2]])
+    return PoseEstimate(estimate.t, mean, estimate.quat_wxyz, cov, np.zeros(3), status="initialising")
+
+
 class _Predictor:
     """A keyframe's state carried forward through the IMU, sample by sample, for times ≥ its own.
+
+    Covariance [world x y z roll pitch yaw]: with `joint` (the keyframe's 15×15, see
+    `joint_state_covariance`) the keyframe's pose, velocity and bias errors propagated through the
+    prediction, plus the IMU noise integrated since; without it, the keyframe's pose marginal plus that
+    noise (the velocity and bias errors then left out).
 
     `mismatch` (3,) [m] at `t_end`, if given, is added in proportion (t − t_k)/(t_end − t_k): the
     smoothed output then meets the next keyframe."""
 
     def __init__(self, params, imu: ImuArrays, t_k: float, nav: gtsam.NavState, bias, cov: np.ndarray,
-                 mismatch: np.ndarray | None = None, t_end: float | None = None):
+                 mismatch: np.ndarray | None = None, t_end: float | None = None, joint: np.ndarray | None = None):
         self.params, self.imu, self.t_k, self.nav, self.bias, self.cov = params, imu, t_k, nav, bias, cov
+        self.joint = joint
         self.pim = gtsam.PreintegratedCombinedMeasurements(params, bias)
         self.t = t_k
         self.mismatch, self.t_end = mismatch, t_end
@@ -445,6 +507,9 @@ class _Predictor:
             nav = self.pim.predict(self.nav, self.bias)
             R = self.nav.pose().rotation().matrix()
             extra = self.pim.preintMeasCov()
+            if self.joint is not None:  # the keyframe's own error carried forward, not only its pose's
+                J = prediction_jacobian(self.pim, self.nav, self.bias)
+                cov = J @ self.joint @ J.T
             cov = cov.copy()
             cov[0:3, 0:3] += R @ extra[3:6, 3:6] @ R.T
             cov[3:6, 3:6] += R @ extra[0:3, 0:3] @ R.T

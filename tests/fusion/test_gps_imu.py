@@ -153,3 +153,92 @@ def test_nonholonomic_factor_residual_and_jacobians():
         v2 = v + step[6:]
         numeric[:, i] = (residual(p2, v2) - residual(pose, v)) / 1e-6
     np.testing.assert_allclose(H, numeric, atol=1e-5)
+
+
+def _level_imu(duration_s: float, rate_hz: float = 100.0):
+    """A level, non-rotating IMU at rest: accelerometer +g on body z, gyro 0."""
+    from skytwin.fusion.imu import GRAVITY_M_S2, ImuArrays
+
+    t = np.arange(0.0, duration_s + 1e-9, 1.0 / rate_hz)
+    accel = np.tile([0.0, 0.0, GRAVITY_M_S2], (len(t), 1))
+    return ImuArrays(t, np.zeros((len(t), 3)), accel)
+
+
+def test_prediction_jacobian_matches_the_closed_form():
+    """Dead reckoning Δt = 2 s from a yawed keyframe with no rotation rate: ∂p/∂v = Δt·I, ∂p/∂(body
+    translation) = R, ∂θ/∂(body rotation) = R, ∂p/∂(accel bias) = −½Δt²·R."""
+    import gtsam
+
+    from skytwin.fusion.gps_imu import prediction_jacobian
+    from skytwin.fusion.imu import ImuNoise, integrate, preintegration_params
+
+    imu, dt = _level_imu(2.0), 2.0
+    params = preintegration_params(ImuNoise())
+    bias = gtsam.imuBias.ConstantBias()
+    pim = gtsam.PreintegratedCombinedMeasurements(params, bias)
+    integrate(pim, imu, 0.0, dt)
+    R = gtsam.Rot3.Yaw(0.8)
+    nav = gtsam.NavState(gtsam.Pose3(R, np.array([5.0, -3.0, 1.0])), np.array([4.0, 1.0, 0.0]))
+    J = prediction_jacobian(pim, nav, bias)
+    Rm = R.matrix()
+    np.testing.assert_allclose(J[0:3, 6:9], dt * np.eye(3), atol=1e-4)
+    np.testing.assert_allclose(J[0:3, 3:6], Rm, atol=1e-4)
+    np.testing.assert_allclose(J[3:6, 0:3], Rm, atol=1e-4)
+    np.testing.assert_allclose(J[0:3, 9:12], -0.5 * dt ** 2 * Rm, atol=1e-3)
+
+
+def test_causal_covariance_carries_the_keyframe_velocity_variance():
+    """With the keyframe's joint marginal, a velocity σ of 2 m/s shows in the position after Δt = 3 s as
+    (2·3)² m² more; the pose marginal alone leaves it out."""
+    import gtsam
+
+    from skytwin.fusion.gps_imu import _Predictor
+    from skytwin.fusion.imu import ImuNoise, preintegration_params
+
+    imu = _level_imu(3.0)
+    params = preintegration_params(ImuNoise())
+    nav = gtsam.NavState(gtsam.Pose3(), np.zeros(3))
+    bias = gtsam.imuBias.ConstantBias()
+    joint = np.diag(np.r_[[1e-6] * 3, [0.01] * 3, [4.0] * 3, [1e-8] * 6])
+    cov = np.diag(np.r_[[0.01] * 3, [1e-6] * 3])  # world (x y z roll pitch yaw)
+    with_joint = _Predictor(params, imu, 0.0, nav, bias, cov, joint=joint).at(3.0)
+    pose_only = _Predictor(params, imu, 0.0, nav, bias, cov).at(3.0)
+    grown = with_joint.covariance[0, 0] - pose_only.covariance[0, 0]
+    np.testing.assert_allclose(grown, 4.0 * 3.0 ** 2, rtol=1e-3)
+
+
+def test_heading_averaged_position_after_one_fix():
+    """One fix, heading unknown: the mean is the fix horizontally (the hypothesis's height kept), and the
+    horizontal covariance is ½(tr P_hh + |d|²) per axis, d the dead-reckoned displacement."""
+    from skytwin.core.measurements import PoseEstimate
+    from skytwin.fusion.gps_imu import _heading_averaged
+
+    fix = np.array([10.0, 20.0, 1.0])
+    cov = np.diag([4.0, 1.0, 0.5, 1e-3, 1e-3, 1e-2])
+    estimate = PoseEstimate(5.0, fix + np.array([6.0, 8.0, 0.3]), np.array([1.0, 0, 0, 0]), cov, np.zeros(3))
+    out = _heading_averaged(estimate, fix)
+    np.testing.assert_allclose(out.position_world, [10.0, 20.0, 1.3])
+    np.testing.assert_allclose(np.asarray(out.covariance)[:2, :2], np.eye(2) * 0.5 * (5.0 + 100.0))
+    assert np.asarray(out.covariance)[2, 2] == 0.5
+    assert out.status == "initialising"
+
+
+def test_joint_state_covariance_blocks():
+    """The keyframe's 15×15 joint marginal is ordered (X tangent, V, B) with each prior's variance."""
+    import gtsam
+    from gtsam.symbol_shorthand import B, V, X
+
+    from skytwin.fusion.gps_imu import joint_state_covariance
+
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    graph.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(), gtsam.noiseModel.Isotropic.Sigma(6, 0.1)))
+    graph.add(gtsam.PriorFactorVector(V(0), np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(3, 2.0)))
+    graph.add(gtsam.PriorFactorConstantBias(B(0), gtsam.imuBias.ConstantBias(),
+                                            gtsam.noiseModel.Isotropic.Sigma(6, 0.01)))
+    values.insert(X(0), gtsam.Pose3())
+    values.insert(V(0), np.zeros(3))
+    values.insert(B(0), gtsam.imuBias.ConstantBias())
+    isam = gtsam.ISAM2()
+    isam.update(graph, values)
+    joint = joint_state_covariance(isam, 0)
+    np.testing.assert_allclose(np.diag(joint), np.r_[[0.01] * 6, [4.0] * 3, [1e-4] * 6], rtol=1e-9)
