@@ -41,7 +41,10 @@ class GpsImuOptions(StrictModel):
     hypothesis_spread_m: float = Field(1.0, gt=0.0)  # hypotheses' positions disagree more: GPS extrapolation
     yaw_prior_sigma_rad: float = Field(0.6, gt=0.0)  # weak yaw prior on the first keyframe, per hypothesis
     imu_noise_scale: float = Field(2.0, gt=0.0)  # × the sensor.yaml noise densities (unmodelled errors)
-    imu_bias_walk_scale: float = Field(5.0, gt=0.0)  # × the sensor.yaml random walks
+    # × the sensor.yaml random walks: a data sheet's in-run stability is a lab figure; on a vehicle the
+    # biases wander faster (temperature, vibration). 20 from the KITTI log, every 10th fix (5, 10, 30, 50
+    # tried); the synthetic tuning flights were checked against the earlier 5
+    imu_bias_walk_scale: float = Field(20.0, gt=0.0)
     imu_max_gap_s: float = Field(1.0, gt=0.0)  # an IMU gap longer than this cuts the log into segments [s]
     gyro_bias_prior_rad_s: float = Field(5e-3, gt=0.0)
     accel_bias_prior_m_s2: float = Field(0.1, gt=0.0)
