@@ -17,7 +17,8 @@ The development log is the real KITTI IMU (100 Hz) and GPS shipped in the gtsam 
   skytwin outputs are ≥ 10 Hz). skytwin starts at its first usable fix (fix 0 sits before the log's
   1.9-s IMU gap, so the first used one is fix 10), while the reference starts at fix 1 with a 1-m prior
   on its position. So the ratios compare both on the held-out fixes inside skytwin's span. The
-  reference on all of them is printed as well.
+  reference on all of them is printed as well. The causal output's mean position NEES at those
+  fixes is printed too (from its `.cov.csv`, the fix's own σ² added).
 
 Prints a table and writes `kitti_gps_imu.json` in the work folder.
 """
@@ -38,7 +39,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tools.kitti_to_euroc import convert  # noqa: E402
+from tools.kitti_to_euroc import REFERENCE_GPS_SIGMA_M, convert  # noqa: E402
 
 #: the reference's one change: rotation precision on its priors (as shipped 0 = indeterminate)
 REFERENCE_ROTATION_PRECISION = 1e-2
@@ -80,6 +81,25 @@ def score(t_est: np.ndarray, xyz_est: np.ndarray, t_ref: np.ndarray, xyz_ref: np
     return {"rmse_m": float(np.sqrt(np.mean(err ** 2))), "max_m": float(err.max()), "n": int(inside.sum()),
             "n_outside": int((~inside).sum()), "first20s_rmse_m": float(np.sqrt(np.mean(
                 err[t_ref[inside] < t_ref[0] + 20.0] ** 2)))}
+
+
+def causal_nees(path: Path, t_ref: np.ndarray, xyz_ref: np.ndarray) -> dict:
+    """Mean position NEES (3 dof; consistent ≈ 3) of the causal output at the held-out fixes inside its
+    span, from the `.cov.csv` beside it. The tick at or before each fix is taken (what was output
+    then), and the fix's own variance (eph² = 0.07 m²) is added: the reference is a fix, not truth."""
+    from skytwin.io.trajectory import covariance_path, read_covariance_csv
+
+    t_est, xyz_est = read_tum(path)
+    t_cov, cov = read_covariance_csv(covariance_path(path))
+    inside = (t_ref >= t_est[0]) & (t_ref <= t_est[-1])
+    idx = np.clip(np.searchsorted(t_est, t_ref[inside] + 1e-6) - 1, 0, len(t_est) - 1)
+    err = xyz_est[idx] - xyz_ref[inside]
+    jdx = np.clip(np.searchsorted(t_cov, t_est[idx] - 1e-6), 0, len(t_cov) - 1)
+    fix_var = np.eye(3) * REFERENCE_GPS_SIGMA_M ** 2
+    values = np.array([e @ np.linalg.solve(c[:3, :3] + fix_var, e) for e, c in zip(err, cov[jdx], strict=True)])
+    first = t_ref[inside] < t_ref[inside][0] + 10.0
+    return {"nees_mean": float(values.mean()), "nees_median": float(np.median(values)),
+            "nees_after_10s_mean": float(values[~first].mean())}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -126,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     results["skytwin_wall_s"] = wall
     for name, path in (("smoothed", smoothed), ("causal", causal)):
         results[name] = score(*read_tum(path), t_held, xyz_held)
+    results["causal"].update(causal_nees(causal, t_held, xyz_held))
     if "reference" in results:  # the ratio is taken on the fixes both cover (skytwin starts at its first fix)
         t_s = read_tum(smoothed)[0]
         common = (t_held >= t_s[0]) & (t_held <= t_s[-1])
@@ -146,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{label:<22}{r['rmse_m']:>10.3f}{r['max_m']:>10.2f}{r['first20s_rmse_m']:>12.2f}{ratio:>8}")
     if "smoothed" in results:
         print(f"causal / smoothed = {results['causal']['rmse_m'] / results['smoothed']['rmse_m']:.2f}")
+    c = results["causal"]
+    print(f"causal NEES (3 dof, consistent ≈ 3): mean {c['nees_mean']:.2f}, median {c['nees_median']:.2f}, "
+          f"after the first 10 s {c['nees_after_10s_mean']:.2f}")
     (work / "kitti_gps_imu.json").write_text(json.dumps(results, indent=2))
     print(f"→ {work / 'kitti_gps_imu.json'}")
     return 0
