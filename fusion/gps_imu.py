@@ -22,14 +22,14 @@ its IMU gaps; `fusion.run` joins the segments).
   GPS has moved `heading_min_baseline_m` horizontally (over ≥ 3 fixes; 2 with the non-holonomic
   constraint), or after `heading_max_wait_s`
   (a vehicle standing still: the cost of eight graphs is then not worth paying), the others are dropped.
-- Output between keyframes: the last keyframe's state predicted through the IMU received since
-  (covariance: the keyframe marginal plus the preintegration covariance). While several hypotheses
-  run, the status is "initialising", and where their dead-reckoned positions disagree by more than
-  `hypothesis_spread_m` (the heading matters: the vehicle has moved sideways since the last fix), the
-  position is not one hypothesis's guess: after one fix it is the fix itself horizontally, the
-  mean over a uniform heading, with the mixture's covariance; after two, the GPS's constant-velocity
-  extrapolation. The covariance carries the keyframe's joint pose, velocity and bias marginal
-  through the prediction (an unknown speed shows as a position variance growing with Δt²).
+- Output between keyframes: the last keyframe's state predicted through the IMU received since, with
+  the current bias estimate. Covariance: the keyframe's joint pose, velocity and bias marginal carried
+  through that prediction, plus the preintegration covariance (an unknown speed shows as a position
+  variance growing with Δt²). While several hypotheses run, the status is "initialising", and where
+  their dead-reckoned positions disagree by more than `hypothesis_spread_m` (the heading matters: the
+  vehicle has moved sideways since the last fix), the position is not one hypothesis's guess: after
+  one fix it is the fix itself horizontally, the mean over a uniform heading, with the mixture's
+  covariance; after two, the GPS's constant-velocity extrapolation.
 - Smoothed output: one Levenberg–Marquardt pass over the whole graph (every keyframe, the early
   stretch included), started from the ISAM2 estimate, written at the causal grid's times by
   predicting each keyframe's smoothed state through the IMU and spreading the mismatch at the next
