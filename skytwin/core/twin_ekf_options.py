@@ -72,12 +72,15 @@ class TwinEkfOptions(StrictModel):
     max_hold_s: float | None = Field(None, gt=0.0)
     # the barometer (`TwinEkf.step(baro=...)`): its ISA altitude is the height's reference between GPS fixes, as
     # PX4 EKF2 uses it by default; a bias state (a random walk, started at the first sample from the height
-    # the filter then has: the barometer is zeroed on the pad) takes up its slow drift and the weather. Both
-    # figures are a sensor-class guess, not the simulator's: the white σ is 5× an MS5611-class datasheet's
-    # 0.1 m RMS (prop wash and temperature are not in a datasheet), the bias walk is PX4's EKF2_HGT_BIAS_NSD.
+    # the filter then has: the barometer is zeroed on the pad) takes up its slow drift and the weather. Neither
+    # figure is the simulator's: the white σ is 5× an MS5611-class datasheet's 0.1 m RMS (prop wash and
+    # temperature are not in a datasheet); the walk was chosen on a tuning seed (`paper` seed 7, the EKF
+    # replayed on the flight's recorded inputs: 0.01–0.13 m/√s gave 1.1–1.6 m height RMSE, 0.04–0.06 gave
+    # 0.3–0.5 m). PX4's EKF2_HGT_BIAS_NSD, 0.13, was the first guess: loose enough that the bias took up the
+    # VIO's vertical drift instead of the height.
     baro: bool = True  #: fuse barometer samples when they are given
     baro_sigma_m: float = Field(0.5, gt=0.0)  #: white error of one sample [m]
-    baro_bias_walk_m_sqrt_s: float = Field(0.13, gt=0.0)  #: the bias's random walk [m/√s]
+    baro_bias_walk_m_sqrt_s: float = Field(0.05, gt=0.0)  #: the bias's random walk [m/√s]
     #: the baro bias is started again (from the current height) after this long [s] outside its gate
     baro_reset_s: float = Field(10.0, gt=0.0)
     #: the VIO's vertical velocity error, a first-order Markov state added with the barometer (a VIO-class

@@ -35,6 +35,12 @@ def test_flies_on_the_twin_ekf_near_the_truth(flight) -> None:
     assert len(flight.twin_estimates) == int(np.sum(flight.t >= flight.armed_at_s - 1e-9))
 
 
+def test_the_twin_ekf_fuses_the_barometer(flight) -> None:
+    """The barometer's samples reach the twin EKF at every step after the first (its height reference)."""
+    nis = np.array([r.nis_baro for r in flight.ekf_records[2:]])
+    assert nis.size > 50 and np.isfinite(nis).all() and np.median(nis) < 3.0
+
+
 def test_online_vio_equals_offline_replay(flight) -> None:
     from skytwin.vio.runner import run_dataset
 
