@@ -22,8 +22,9 @@ from skytwin.core.measurements import PoseEstimate, Setpoint
 def twin_displacements(start: PoseEstimate, setpoint_at: Callable[[float], Setpoint], horizons_s: Sequence[float],
                        setpoint_rate_hz: float = 50.0, params=None, options=None) -> np.ndarray:
     """The twin's predicted displacement [m] (len(horizons_s) × 3, world ENU) over each horizon from `start`:
-    predicted p(t+h) − start's position. `setpoint_at(t)` is the mission's setpoint at t; `params` the
-    nominal `VehicleParams` (default: the predictor's nominal set; pass it to load it once)."""
+    predicted p(t+h) − the position the twin started from (`start`'s, or on the ground if `start` is below
+    it). `setpoint_at(t)` is the mission's setpoint at t; `params` the nominal `VehicleParams` (default: the
+    predictor's nominal set; pass it to load it once)."""
     from skytwin.twin.predictor import MujocoTwinPredictor, TwinPredictorOptions
 
     o = options or TwinPredictorOptions(rollout=False, use_imu_rate=False)
@@ -35,7 +36,9 @@ def twin_displacements(start: PoseEstimate, setpoint_at: Callable[[float], Setpo
     for i in range(k, k_end + 1):
         twin.update_setpoint(setpoint_at(i / setpoint_rate_hz))
     twin.update_estimate(start)
-    p0 = np.asarray(start.position_world, dtype=float)
+    # the state the twin started from: the estimate's, unless that was inside the ground, where the twin
+    # starts on it instead (`MujocoTwinPredictor._above_ground`); the displacement is the twin's own motion
+    p0 = np.asarray(twin.base.position_world if twin.base is not None else start.position_world, dtype=float)
     out = np.full((len(horizons), 3), np.nan)
     for j in np.argsort(horizons):  # time only moves forward
         pred = twin.predict(t0 + float(horizons[j]))

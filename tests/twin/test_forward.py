@@ -27,3 +27,13 @@ def test_a_cruise_state_on_a_moving_setpoint_moves_with_it() -> None:
     sp = lambda t: Setpoint(t, p0 + v * (t - 10.0), v, 0.0)  # noqa: E731
     d = twin_displacements(start, sp, (1.0, 3.0))
     np.testing.assert_allclose(d, np.outer([1.0, 3.0], v), atol=0.1)
+
+
+def test_a_start_inside_the_ground_is_scored_from_the_ground() -> None:
+    """An estimate 2.5 m below the ground (a landed vehicle whose height estimate drifted): the twin starts on
+    its ground plane, and the displacement is measured from there, not from inside the ground (which would
+    score the clamp itself as 2.5 m of predicted motion)."""
+    pad = np.array([1.0, 1.0, 0.0])
+    start = PoseEstimate(10.0, pad - [0.0, 0.0, 2.5], np.array([1.0, 0.0, 0.0, 0.0]), COV, np.zeros(3))
+    d = twin_displacements(start, lambda t: Setpoint(t, pad, np.zeros(3), 0.0), (0.1, 1.0))
+    assert np.linalg.norm(d, axis=1).max() < 0.3, d
