@@ -71,16 +71,15 @@ class TwinEkfOptions(StrictModel):
     #: the lifecycle ends even when the state carries an offset the gate will not pass); None = no limit
     max_hold_s: float | None = Field(None, gt=0.0)
     # the barometer (`TwinEkf.step(baro=...)`): its ISA altitude is the height's reference between GPS fixes, as
-    # PX4 EKF2 uses it by default; a bias state (a random walk, started at the first sample from the height
-    # the filter then has: the barometer is zeroed on the pad) takes up its slow drift and the weather. Neither
-    # figure is the simulator's: the white σ is 5× an MS5611-class datasheet's 0.1 m RMS (prop wash and
-    # temperature are not in a datasheet); the walk was chosen on a tuning seed (`paper` seed 7, the EKF
-    # replayed on the flight's recorded inputs: 0.01–0.13 m/√s gave 1.1–1.6 m height RMSE, 0.04–0.06 gave
-    # 0.3–0.5 m). PX4's EKF2_HGT_BIAS_NSD, 0.13, was the first guess: loose enough that the bias took up the
-    # VIO's vertical drift instead of the height.
+    # PX4 EKF2 uses it by default. Its bias state is zeroed at the first sample (where the filter then stands:
+    # on the pad) and walks very slowly: as in PX4, the height reference's own bias is not something the other
+    # sources may move. A looser walk lets the receiver's slow vertical error pull the height through the bias
+    # (0.05 m/√s: 2 m on `default` seed 1002, and a 400-s flight flown into the ground; BENCHMARKS.md "The
+    # twin EKF's height"). Neither figure is the simulator's: the white σ is 5× an MS5611-class datasheet's
+    # 0.1 m RMS (prop wash and temperature are not in a datasheet).
     baro: bool = True  #: fuse barometer samples when they are given
     baro_sigma_m: float = Field(0.5, gt=0.0)  #: white error of one sample [m]
-    baro_bias_walk_m_sqrt_s: float = Field(0.05, gt=0.0)  #: the bias's random walk [m/√s]
+    baro_bias_walk_m_sqrt_s: float = Field(0.005, gt=0.0)  #: the bias's random walk [m/√s]
     #: the baro bias is started again (from the current height) after this long [s] outside its gate
     baro_reset_s: float = Field(10.0, gt=0.0)
     #: the VIO's vertical velocity error, a first-order Markov state added with the barometer (a VIO-class
