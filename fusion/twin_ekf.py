@@ -482,15 +482,17 @@ class TwinEkf:
         o = self.options
         altitude = float(np.mean(isa_altitude_m([s.pressure_pa for s in self._baro])))
         lag = self.t - float(np.mean([s.t for s in self._baro]))  # the samples' mean time is this much earlier
+        height = self.p[2] - lag * self.v[2]  # the filter's height at the samples' mean time
+        Rm = np.array([[o.baro_sigma_m ** 2]])
+        first = self.ib is None
+        if first:
+            self._add_height_states()
         H = np.zeros((1, self.n))
         H[0, 2], H[0, 5] = 1.0, -lag
-        Rm = np.array([[o.baro_sigma_m ** 2]])
-        if self.ib is None:
-            self._add_height_states()
-            H = np.pad(H, ((0, 0), (0, 2)))
-            self._start_baro_bias(altitude - float(H[0] @ self._mean()), H, Rm)
+        if first:  # the barometer is zeroed where the filter stands now
+            self._start_baro_bias(altitude - height, H, Rm)
             return
-        nu = np.array([altitude - (float(H[0] @ self._mean()) + self.bb)])
+        nu = np.array([altitude - (height + self.bb)])
         Hb = H.copy()
         Hb[0, self.ib] = 1.0
         rec.nis_baro, _ = self._innovation(nu, Hb, Rm)
@@ -504,12 +506,6 @@ class TwinEkf:
             self._start_baro_bias(float(nu[0]) + self.bb, H, Rm)
             rec.reason = "; ".join(r for r in (rec.reason, f"baro outside its gate for more than {o.baro_reset_s:g} s:"
                                                             " bias started again") if r)
-
-    def _mean(self) -> np.ndarray:
-        """The state's mean in error-state order where it is additive (the attitude entries are 0)."""
-        x = np.zeros(self.n)
-        x[:3], x[3:6] = self.p, self.v
-        return x
 
     def _add_height_states(self) -> None:
         """Append the barometer's bias (started by `_start_baro_bias`) and the VIO's vertical velocity bias."""
