@@ -174,6 +174,7 @@ class TwinEkf:
         self.bg = np.zeros(3)
         #: the barometer's bias [m] and its index in the state (None until the first sample adds it)
         self.bb = 0.0
+        self.bb_anchor = 0.0  #: the bias's value when it was (re)started, where a Markov bias returns to
         self.ib: int | None = None
         #: the VIO's vertical velocity error [m/s, ENU] and its index (added with the barometer's bias: with an
         #: absolute height reference between fixes the VIO's slow vertical drift is observable)
@@ -198,10 +199,10 @@ class TwinEkf:
 
     def _snapshot(self) -> tuple:
         return (self.t, self.p.copy(), self.v.copy(), self.R, self.b.copy(), self.P.copy(), self.prev_twin,
-                self.bg.copy(), self.bb, self.ib, self.bvz, self.iv, self.baro_gated_since)
+                self.bg.copy(), self.bb, self.bb_anchor, self.ib, self.bvz, self.iv, self.baro_gated_since)
 
     def _restore(self, snap: tuple) -> None:
-        (self.t, p, v, self.R, b, P, self.prev_twin, bg, self.bb, self.ib, self.bvz, self.iv,
+        (self.t, p, v, self.R, b, P, self.prev_twin, bg, self.bb, self.bb_anchor, self.ib, self.bvz, self.iv,
          self.baro_gated_since) = snap
         self.p, self.v, self.b, self.P, self.bg = p.copy(), v.copy(), b.copy(), P.copy(), bg.copy()
         self.n = self.P.shape[0]
@@ -217,7 +218,8 @@ class TwinEkf:
         if self.gps_bias_state:
             q = np.concatenate([q, [markov_q(s, 1.0 / o.gps_bias_tau_s, dt) for s in self._gps_bias_sigma()]])
         if self.ib is not None:
-            q = np.concatenate([q, [o.baro_bias_walk_m_sqrt_s ** 2 * dt,
+            markov = 0.0 if o.baro_bias_sigma_m is None else markov_q(o.baro_bias_sigma_m, 1.0 / o.baro_bias_tau_s, dt)
+            q = np.concatenate([q, [o.baro_bias_walk_m_sqrt_s ** 2 * dt + markov,
                                     markov_q(o.vio_vertical_velocity_bias_sigma_m_s,
                                              1.0 / o.vio_vertical_velocity_bias_tau_s, dt)]])
         return np.diag(q)
@@ -284,6 +286,10 @@ class TwinEkf:
             phi_g = float(np.exp(-dt / o.gps_bias_tau_s))
             self.bg = phi_g * self.bg
             F[12:15, 12:15] = np.eye(3) * phi_g
+        if self.ib is not None and o.baro_bias_sigma_m is not None:
+            phi_b = float(np.exp(-dt / o.baro_bias_tau_s))
+            self.bb = self.bb_anchor + phi_b * (self.bb - self.bb_anchor)
+            F[self.ib, self.ib] = phi_b
         if self.iv is not None:
             phi_v = float(np.exp(-dt / o.vio_vertical_velocity_bias_tau_s))
             self.bvz = phi_v * self.bvz
@@ -525,7 +531,7 @@ class TwinEkf:
         self.P[self.ib, :] = row
         self.P[:, self.ib] = row
         self.P[self.ib, self.ib] = float(J @ self.P @ J) + float(Rm[0, 0])
-        self.bb = float(bias_m)
+        self.bb = self.bb_anchor = float(bias_m)
         self.baro_gated_since = None
 
     def _fix_terms(self, z: PoseEstimate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -80,6 +80,10 @@ class TwinEkfOptions(StrictModel):
     baro: bool = True  #: fuse barometer samples when they are given
     baro_sigma_m: float = Field(0.5, gt=0.0)  #: white error of one sample [m]
     baro_bias_walk_m_sqrt_s: float = Field(0.005, gt=0.0)  #: the bias's random walk [m/√s]
+    #: a first-order Markov share of the bias, about its value where it was started [m] (None: the walk only),
+    #: and its correlation time [s]
+    baro_bias_sigma_m: float | None = Field(None, gt=0.0)
+    baro_bias_tau_s: float = Field(600.0, gt=0.0)
     #: the baro bias is started again (from the current height) after this long [s] outside its gate
     baro_reset_s: float = Field(10.0, gt=0.0)
     #: the VIO's vertical velocity error, a first-order Markov state added with the barometer (a VIO-class

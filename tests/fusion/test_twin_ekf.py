@@ -228,7 +228,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
     gm = sig * np.sqrt(slow_share) * rng.standard_normal(3)
     profile = {**MEASUREMENT_PROFILES["gps_fixes"], **overrides}
     ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", q_velocity_sigma_m_s=0.5, **profile))
-    ekf.height_errors = []
+    ekf.height_errors, ekf.height_vars = [], []
     ts, err, fix_err = [], [], []
     baro_drift = 1.3 * rng.standard_normal() if baro_origin_m is not None else 0.0
     baro_phi = np.exp(-0.02 / 300.0)
@@ -269,6 +269,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
         ts.append(t)
         err.append(float(np.linalg.norm(out.position_world - p)))
         ekf.height_errors.append(float(out.position_world[2] - p[2]))
+        ekf.height_vars.append(float(out.covariance[2, 2]))
     return np.array(ts), np.array(err), np.array(fix_err), ekf
 
 
@@ -365,6 +366,25 @@ def test_the_barometer_holds_the_height() -> None:
                                            takeoff_height_m=5.0, baro=False)
     assert alone.n == 15 and alone.ib is None
     assert np.abs(np.array(alone.height_errors)).max() > 3.0 * height.max()
+
+
+def test_a_markov_barometer_bias_makes_the_height_consistent() -> None:
+    """The barometer drifts (1.3 m, τ 300 s in this simulation): a bias that barely walks claims a height known
+    to a few cm and is wrong by a metre (height NEES ≈ 100); a first-order Markov bias about the pad value
+    (1 m, τ 600 s: smaller and slower than the simulation's drift, as a filter's guess is) brings it down
+    more than tenfold, without a worse height."""
+    nees, rms = {}, {}
+    for name, options in (("walk", {}), ("markov", {"baro_bias_sigma_m": 1.0})):
+        errors, ratios = [], []
+        for seed in (11, 12, 13, 14):
+            flight = fly_fixes(seed=seed, faults=False, duration=150.0, baro_origin_m=312.0, takeoff_height_m=5.0,
+                               **options)[3]
+            e, var = np.array(flight.height_errors[50:]), np.array(flight.height_vars[50:])
+            errors.append(e)
+            ratios.append(e ** 2 / var)
+        nees[name], rms[name] = float(np.mean(ratios)), float(np.sqrt(np.mean(np.square(errors))))
+    assert nees["walk"] > 30.0 and nees["markov"] < nees["walk"] / 10.0 and nees["markov"] > 0.5, nees
+    assert rms["markov"] < 1.1 * rms["walk"], rms
 
 
 def test_the_barometer_bias_restarts_after_a_jump() -> None:
