@@ -162,6 +162,9 @@ class TwinEkf:
         self.cusum = Cusum(o.cusum_k, o.cusum_h, axes=dof)
         self.nis_window: deque[float] = deque(maxlen=o.window)
         self.recent_nis: deque[float] = deque(maxlen=o.recover_count)  #: for `recover_on_window`
+        #: (t [s], horizontal position innovation [m, ENU]) of the fixes during a hold (`hold_divergence_m_s`)
+        self.hold_innovations: list[tuple[float, np.ndarray]] = []
+        self.hold_diverging_since: float | None = None  #: since when [s] that innovation has moved too fast
         self.recover_gate = float(chi2.ppf(o.window_p, dof * o.recover_count))
         self.t: float | None = None
         self.p = np.zeros(3)
@@ -554,6 +557,34 @@ class TwinEkf:
         if nis <= self.height_gate:
             self._update(nu, H, Rm)
 
+    def _hold_diverged(self, t: float, rate: float) -> bool:
+        """The hold's innovation has moved faster than `hold_divergence_m_s` at every fix for a whole
+        `hold_divergence_window_s`. A receiver's fault drifts at walking pace at most (the paper's ramp:
+        0.05 m/s); an estimate dead-reckoning on a wrong velocity (a failing VIO, a crashed vehicle whose twin
+        flies on) moves at flying speed. A step in the measurement (a fault's start or end) raises the slope only
+        while it is inside the window, never at both of its ends, so it cannot keep the test up for a window."""
+        o = self.options
+        if o.hold_divergence_m_s is None or rate <= o.hold_divergence_m_s:
+            self.hold_diverging_since = None
+            return False
+        if self.hold_diverging_since is None:
+            self.hold_diverging_since = t
+        return t - self.hold_diverging_since >= o.hold_divergence_window_s
+
+    def _hold_innovation_rate(self, t: float, nu_h: np.ndarray) -> float:
+        """The speed [m/s] at which the horizontal innovation has moved over the last `hold_divergence_window_s`
+        of the hold (least-squares slope per axis); 0 until that window is covered."""
+        window = self.options.hold_divergence_window_s
+        self.hold_innovations.append((t, np.asarray(nu_h, dtype=float)))
+        self.hold_innovations = [(ti, v) for ti, v in self.hold_innovations if ti >= t - window]
+        ts = np.array([ti for ti, _ in self.hold_innovations])
+        if len(ts) < 4 or ts[-1] - ts[0] < 0.8 * window:
+            return 0.0
+        nus = np.array([v for _, v in self.hold_innovations])
+        dt = ts - ts.mean()
+        slope = dt @ (nus - nus.mean(axis=0)) / float(dt @ dt)
+        return float(np.linalg.norm(slope))
+
     def _position(self, z: PoseEstimate, rec: TwinEkfRecord) -> None:
         o = self.options
         if not np.isfinite(np.asarray(z.position_world, dtype=float)).all():  # no fix at this step (raw fixes
@@ -579,8 +610,12 @@ class TwinEkf:
             self.ok_run = self.ok_run + 1 if passes else 0
             unaided = float(z.t) - max(self.fault_since, self.last_velocity_t)
             held = float(z.t) - self.fault_since
+            rate = self._hold_innovation_rate(float(z.t), nu_all[:2])
             why = (f"held {held:.1f} s > max_hold_s" if o.max_hold_s is not None and held > o.max_hold_s else
-                   f"no velocity aid for {unaided:.1f} s in a fault" if unaided > o.max_fault_unaided_s else None)
+                   f"no velocity aid for {unaided:.1f} s in a fault" if unaided > o.max_fault_unaided_s else
+                   f"the innovation moved faster than {o.hold_divergence_m_s:g} m/s for "
+                   f"{o.hold_divergence_window_s:g} s (now {rate:.1f} m/s): the estimate, not the receiver, is "
+                   "running away" if self._hold_diverged(float(z.t), rate) else None)
             if why is not None:
                 self.fault = False
                 self.nis_window.clear()
@@ -612,6 +647,7 @@ class TwinEkf:
         if (cusum_alarm or window_alarm) and aided:
             self.fault, self.ok_run = True, 0
             self.fault_since = float(z.t)
+            self.hold_innovations, self.hold_diverging_since = [], None
             rec.window_alarm = window_alarm and not cusum_alarm
             rec.decision = "drift_alarm"
             rec.reason = (f"CUSUM {self.cusum.level:.1f} > {o.cusum_h:g}" if cusum_alarm else

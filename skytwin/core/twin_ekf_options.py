@@ -70,6 +70,11 @@ class TwinEkfOptions(StrictModel):
     #: a position fault held this long [s] ends with the position taken from the measurement (PX4-style reset:
     #: the lifecycle ends even when the state carries an offset the gate will not pass); None = no limit
     max_hold_s: float | None = Field(None, gt=0.0)
+    #: a hold also ends (position from the measurement) when the horizontal position innovation's speed (its
+    #: least-squares slope over `hold_divergence_window_s`) has stayed above this [m/s] for that long again: no
+    #: receiver fault drifts at flying speed, so it is the estimate that is running away; None = no such test
+    hold_divergence_m_s: float | None = Field(2.0, gt=0.0)
+    hold_divergence_window_s: float = Field(5.0, gt=0.0)
     # the barometer (`TwinEkf.step(baro=...)`): its ISA altitude is the height's reference between GPS fixes, as
     # PX4 EKF2 uses it by default. Its bias state is zeroed at the first sample (where the filter then stands:
     # on the pad) and walks very slowly: as in PX4, the height reference's own bias is not something the other

@@ -215,12 +215,14 @@ def test_body_frame_velocity_measurement() -> None:
 
 def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
               slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1],
-              vertical_velocity_bias: float = 0.0, baro_origin_m: float | None = None, **overrides):
+              vertical_velocity_bias: float = 0.0, baro_origin_m: float | None = None,
+              velocity_error: tuple[float, float, tuple] | None = None, **overrides):
     """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
     GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
     share and τ, not the filter's defaults) plus white noise plus the paper's faults. With `baro_origin_m`, five
     barometer samples per step at that site altitude: ISA pressure with its own drift (1.3 m, τ 300 s) and
-    white noise (0.1 m), not the filter's figures."""
+    white noise (0.1 m), not the filter's figures. `velocity_error` (t_start, t_end, ENU m/s) adds a velocity
+    error to the VIO's over that span (a failing VIO)."""
     rng = np.random.default_rng(seed)
     rate, dt = 10.0, 0.1
     phi = np.exp(-1.0 / tau_s)
@@ -263,7 +265,10 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             pred = PoseEstimate(t, bp + (p - p0) + (bv - v0) * dt + 0.5 * a_err * dt ** 2, quat(yaw), np.eye(6) * 0.01,
                                 bv + (v - v0) + a_err * dt)
             twin = TwinStep(pred, PoseEstimate(t - dt, bp, quat(yaw0), np.eye(6) * 0.01, bv))
-        vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3)
+        wrong = np.zeros(3)
+        if velocity_error is not None and velocity_error[0] <= t < velocity_error[1]:
+            wrong = np.asarray(velocity_error[2], dtype=float)
+        vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3) + wrong
                                                        + [0.0, 0.0, vertical_velocity_bias])
         out = ekf.step(z, twin, velocity_body=vb, baro=tuple(baro))
         ts.append(t)
@@ -325,6 +330,23 @@ def test_raw_fixes_take_the_launch_pad_height() -> None:
     ekf.step(PoseEstimate(0.0, np.array([1.0, 2.0, 4.1]), quat(0.0), cov, None), None)
     assert ekf.p[2] == pytest.approx(0.1) and ekf.bg[2] == pytest.approx(4.0)
     assert ekf.P[2, 2] == pytest.approx(0.01)
+
+
+def test_a_hold_ends_when_the_estimate_runs_away() -> None:
+    """In the step fault's hold the VIO's velocity goes 4 m/s wrong (a failing VIO): the innovation then moves
+    at flying speed, which no receiver fault does, and the hold ends with the position from the fixes within
+    about two test windows (the VIO staying wrong, it runs away again and is reset again: only the VIO's own
+    failure flag stops that); the paper's own faults (a 0.05 m/s ramp, a 10 m step on and off) never trip it."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=4, duration=330.0, velocity_error=(280.0, 330.0, (0.0, 4.0, 0.0)))
+    resets = [r for r in ekf.records if r.decision == "position_reset"]
+    assert resets and "running away" in resets[0].reason and 285.0 < resets[0].t < 295.0, \
+        [(r.t, r.reason) for r in resets]
+    after = err[np.searchsorted(ts, resets[0].t)]
+    assert after < 15.0  # the fixes' position (the 10 m step fault included), not the 30 m the hold had reached
+
+
+def test_the_paper_faults_do_not_look_like_a_runaway(fixes_run) -> None:
+    assert not [r for r in fixes_run[3].records if "running away" in r.reason]
 
 
 def test_raw_fixes_keep_the_height_through_a_horizontal_hold() -> None:
