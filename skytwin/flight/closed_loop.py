@@ -247,6 +247,7 @@ class ClosedLoop:
         self.driver = self.rig.driver(self.source)
         self.rows: dict[str, list] = {k: [] for k in ROWS}
         self.armed_at_s = float("nan")
+        self._carrier_switched = False  #: the raw fixes travel with the naive graph (the robust one failed)
         self.twin_estimates: list[PoseEstimate] = []
         self.samples = None
         self.baro: list = []  #: barometer samples since the twin EKF's previous step
@@ -290,7 +291,7 @@ class ClosedLoop:
 
     def on_estimate(self, t: float, d) -> None:
         raw = self.options.measurement == "gps_fixes"  # the robust graph carries the link and the attitude
-        z, v_body = self.estimator.estimate_and_body_velocity(t, "gps_vo_imu" if raw else self.options.measurement)
+        z, v_body = self.estimator.estimate_and_body_velocity(t, self._carrier() if raw else self.options.measurement)
         self.rows["t"].append(t)
         self.rows["truth"].append(d.sim.state().position_world)  # scoring only, after the fact
         self.rows["setpoint"].append(_position(self.baseline.predict(t)))
@@ -319,6 +320,16 @@ class ClosedLoop:
             log.debug("t=%5.1f truth %s | errors: z %s (%s) ekf %s (%s) twin %s", t, np.round(true_p, 2),
                       np.round(z.position_world - true_p, 2), z.status, np.round(out.position_world - true_p, 2),
                       out.status, np.round(_position(prediction) - true_p, 2))
+
+    def _carrier(self) -> str:
+        """The graph whose attitude (the VIO's, in ENU) the raw fixes travel with: the robust one, or the naive
+        one once the robust graph has failed in flight (the receiver's fixes must not stop with it)."""
+        if "gps_vo_imu" not in self.estimator.failed or "gps_vo_imu_naive" in self.estimator.failed:
+            return "gps_vo_imu"
+        if not self._carrier_switched:
+            self._carrier_switched = True
+            log.warning("closed loop: gps_vo_imu failed; the raw fixes now travel with gps_vo_imu_naive's attitude")
+        return "gps_vo_imu_naive"
 
     def _wind(self, t: float, out: PoseEstimate) -> None:
         """The wind filter at the EKF's output (velocity, its covariance, attitude); WIND_COV when due."""
