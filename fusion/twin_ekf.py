@@ -614,7 +614,7 @@ class TwinEkf:
             why = (f"held {held:.1f} s > max_hold_s" if o.max_hold_s is not None and held > o.max_hold_s else
                    f"no velocity aid for {unaided:.1f} s in a fault" if unaided > o.max_fault_unaided_s else
                    f"the innovation moved faster than {o.hold_divergence_m_s:g} m/s for "
-                   f"{o.hold_divergence_window_s:g} s (now {rate:.1f} m/s): the estimate, not the receiver, is "
+                   f"{o.hold_divergence_window_s:g} s (now {rate:.1f} m/s): the estimate (not the receiver) is "
                    "running away" if self._hold_diverged(float(z.t), rate) else None)
             if why is not None:
                 self.fault = False
