@@ -56,6 +56,8 @@ MIN_VISUAL_FACTORS = 12
 KEY_MARGIN_S = 0.05
 #: IMU samples kept before initialisation
 IMU_HISTORY = 400
+#: smoother failures closer than this [s] to the previous one are logged at debug level
+FAILURE_LOG_GAP_S = 10.0
 
 
 @dataclass
@@ -109,6 +111,7 @@ class Vio:
         self._kf_times: dict[int, float] = {}
         self._smoothed: dict[int, tuple[float, gtsam.Pose3]] = {}
         self._t_last_visual = -np.inf
+        self._t_last_failure = -np.inf  #: the last smoother failure [s] (a run of them is logged once)
         self._vo_motion = gtsam.Pose3()
         self._T_bc = gtsam.Pose3(self.config.T_body_camera_array)
         self._imu_history_last: ImuSample | None = None
@@ -362,7 +365,14 @@ class Vio:
                 state = self.backend.add_keyframe(k, t, nav_guess, bias_guess, pim, visual, new_points, stamps,
                                                   zero_velocity=zupt)
         except (RuntimeError, ValueError) as error:
-            log.warning("VIO smoother failed at t=%.3f s (%s); re-initialising from the prediction", t, error)
+            # a blind camera (lying on the ground, say) fails every keyframe: warn once per run of failures,
+            # with the first line of GTSAM's message, not its whole explanation each time
+            level = logging.DEBUG if t - self._t_last_failure < FAILURE_LOG_GAP_S else logging.WARNING
+            self._t_last_failure = t
+            detail = " ".join(str(error).strip().splitlines()[:3])
+            log.log(level, "VIO smoother failed at t=%.3f s (%s); re-initialising from the prediction%s", t, detail,
+                    "" if level == logging.DEBUG else f" (further failures less than {FAILURE_LOG_GAP_S:g} s apart "
+                    "are logged at debug level; the run's summary counts them all)")
             state = self._reinitialise(k, t, nav_guess, bias_guess)
             status = "reinit"
             observed = []
