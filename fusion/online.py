@@ -47,30 +47,6 @@ from skytwin.vio.propagation import Propagator
 log = logging.getLogger(__name__)
 GRAPH_METHODS = tuple(m.name for m in METHODS.values() if "fixes.csv" in m.outputs)  #: the pose graphs
 MAG_SAMPLES_FOR_HEADING = 25  # magnetometer samples averaged for the heading at the first keyframe
-#: the VIO's velocity is withheld from the twin EKF for this long [s] after a keyframe the VIO reported
-#: "reinit" or "lost": a re-initialised smoother's velocity is the IMU's prediction under a wide prior, and
-#: a VIO that keeps failing (after a ground strike, say) drifts its velocity slowly enough to pass any gate
-VIO_VELOCITY_SETTLE_S = 2.0
-VIO_TROUBLE = ("reinit", "lost")
-
-
-@dataclass
-class VioVelocityGate:
-    """Whether the VIO's velocity may go to the twin EKF at time t [s]: not within `settle_s` of a keyframe
-    the VIO reported "reinit" or "lost" (each such keyframe restarts the wait)."""
-
-    settle_s: float = VIO_VELOCITY_SETTLE_S
-    t_trouble: float = -math.inf  #: time [s] of the last "reinit" or "lost" keyframe
-    withheld: int = 0  #: `allows` calls that said no
-
-    def observe(self, t: float, status: str) -> None:
-        if status in VIO_TROUBLE:
-            self.t_trouble = max(self.t_trouble, float(t))
-
-    def allows(self, t: float) -> bool:
-        ok = t - self.t_trouble >= self.settle_s
-        self.withheld += int(not ok)
-        return ok
 
 
 def mag_heading_rotation(field_body_uT: np.ndarray, R_vio_body: np.ndarray, declination_deg: float) -> gtsam.Rot3:
@@ -121,7 +97,6 @@ class OnlineGpsVio:
         self.gps_dropped: list[str] = []
         self.failed: dict[str, str] = {}  #: method → why it stopped
         self._fixes_taken = 0  #: raw fixes already handed out by `fixes_measurement`
-        self.velocity_gate = VioVelocityGate()
 
     # -- inputs ---------------------------------------------------------------------------------------------
     def add_imu(self, sample: ImuSample) -> None:
@@ -155,7 +130,6 @@ class OnlineGpsVio:
             log.warning("online: VIO keyframe at t=%.3f s is not finite; skipped", estimate.t)
             return None
         first = not self.vio_keyframes
-        self.velocity_gate.observe(estimate.t, estimate.status)
         self.vio_keyframes.append(estimate)
         self.track.append(estimate)
         k = len(self.track) - 1
@@ -192,9 +166,7 @@ class OnlineGpsVio:
     def estimate_and_body_velocity(self, t: float, method: str = "gps_vo_imu_naive"
                                    ) -> tuple[PoseEstimate | None, np.ndarray | None]:
         """`estimate(t, method)` and the VIO's body-frame velocity v_b = R_vioᵀ·v_vio [m/s, FLU] at t, which
-        no GPS fault or VIO → ENU alignment touches (the twin EKF's fault-free velocity measurement).
-
-        The velocity is None while `velocity_gate` withholds it (just after a VIO re-initialisation or loss)."""
+        no GPS fault or VIO → ENU alignment touches (the twin EKF's fault-free velocity measurement)."""
         if not self.ready(method):
             return None, None
         out, v_inv = self._latest[method]
@@ -211,8 +183,6 @@ class OnlineGpsVio:
             tangent = world_to_tangent(cov, pose3(out.position_world, out.quat_wxyz).rotation().matrix())
             cov = tangent_to_world(tangent, pose.rotation().matrix())
         v_body = np.asarray(nav.pose().rotation().unrotate(np.asarray(nav.velocity())))
-        if not self.velocity_gate.allows(t):
-            v_body = None
         return PoseEstimate(float(t), np.asarray(pose.translation()), np.array([q.w(), q.x(), q.y(), q.z()]),
                             cov, velocity, status=out.status), v_body
 
@@ -259,11 +229,7 @@ class OnlineGpsVio:
 
     def finish(self) -> OnlineResult:
         """The end of the stream: the graphs' last fixes and smoothed trajectories."""
-        smoothed, fixes, stats = {}, {}, {"vio": self.vio.stats, "gps_dropped": len(self.gps_dropped),
-                                          "vio_velocity_withheld": self.velocity_gate.withheld}
-        if self.velocity_gate.withheld:
-            log.warning("online: the VIO's velocity was withheld from %d twin-EKF steps (within %.0f s of a VIO "
-                        "re-initialisation or loss)", self.velocity_gate.withheld, self.velocity_gate.settle_s)
+        smoothed, fixes, stats = {}, {}, {"vio": self.vio.stats, "gps_dropped": len(self.gps_dropped)}
         for name, graph in self.graphs.items():
             if name in self.failed:
                 raise FusionError(f"online {name} failed at {self.failed[name]}")

@@ -10,7 +10,7 @@ import pytest
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import GpsFix, PoseEstimate
 from skytwin.fusion.gps import GpsTrack, to_enu
-from skytwin.fusion.online import VioVelocityGate, mag_heading_rotation
+from skytwin.fusion.online import mag_heading_rotation
 from skytwin.fusion.options import PoseGraphOptions
 from skytwin.fusion.pose_graph import GpsVioGraph
 from skytwin.fusion.vio_track import VioTrack
@@ -94,15 +94,3 @@ def test_mag_heading_known_answer(vio_yaw_deg) -> None:
     m_body = R_enu_body.unrotate(field_enu)
     got = mag_heading_rotation(m_body, R_vio_body.matrix(), declination)
     assert np.degrees(abs(gtsam.Rot3.Logmap(got.between(R_enu_vio))[2])) < 1e-6
-
-
-def test_the_vio_velocity_is_withheld_after_a_reinit_or_loss() -> None:
-    gate = VioVelocityGate(settle_s=2.0)
-    for t, status in ((0.0, "ok"), (0.5, "imu_only")):
-        gate.observe(t, status)
-    assert gate.allows(0.6)  # a short visual gap keeps the smoother's velocity
-    gate.observe(1.0, "reinit")
-    assert not gate.allows(1.0) and not gate.allows(2.9)
-    gate.observe(2.5, "lost")  # every bad keyframe restarts the wait
-    assert not gate.allows(4.4) and gate.allows(4.5)
-    assert gate.withheld == 3
