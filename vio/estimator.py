@@ -372,7 +372,7 @@ class Vio:
             detail = " ".join(str(error).strip().splitlines()[:3])
             log.log(level, "VIO smoother failed at t=%.3f s (%s); re-initialising from the prediction%s", t, detail,
                     "" if level == logging.DEBUG else f" (further failures less than {FAILURE_LOG_GAP_S:g} s apart "
-                    "are logged at debug level; the run's summary counts them all)")
+                    "are logged at debug level; `skytwin vio` prints their count)")
             state = self._reinitialise(k, t, nav_guess, bias_guess)
             status = "reinit"
             observed = []
