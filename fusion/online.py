@@ -72,6 +72,7 @@ class OnlineResult:
     fixes: dict[str, list[FixRecord]]
     stats: dict = field(default_factory=dict)
     calibration: OnlineCalibration | None = None  #: the VIO's online camera–IMU calibration (its solves)
+    failed: dict[str, str] = field(default_factory=dict)  #: graph → why it stopped in flight
 
 
 class OnlineGpsVio:
@@ -146,7 +147,8 @@ class OnlineGpsVio:
             try:
                 out = graph.step_keyframe(k)
             except FusionError as error:  # one estimator failing must not take the flight down with it
-                self.failed[name] = f"t={estimate.t:.2f} s: {error}"
+                headline = " ".join(str(error).split("Thrown when")[0].split())  # one line, not GTSAM's essay
+                self.failed[name] = f"t={estimate.t:.2f} s: {headline[:300]}"
                 self._latest.pop(name, None)
                 log.error("online %s failed at t=%.2f s and stops (%s)", name, estimate.t, error)
                 continue
@@ -228,12 +230,16 @@ class OnlineGpsVio:
         return step.predict()
 
     def finish(self) -> OnlineResult:
-        """The end of the stream: the graphs' last fixes and smoothed trajectories."""
+        """The end of the stream: the graphs' last fixes and smoothed trajectories. A graph that failed in flight
+        has its causal estimates up to the failure, no smoothed trajectory and no fix decisions, and is named in
+        `OnlineResult.failed`: one estimator failing does not take the other methods' results with it."""
         smoothed, fixes, stats = {}, {}, {"vio": self.vio.stats, "gps_dropped": len(self.gps_dropped)}
         for name, graph in self.graphs.items():
             if name in self.failed:
-                raise FusionError(f"online {name} failed at {self.failed[name]}")
+                smoothed[name], fixes[name], stats[name] = [], [], {"failed": self.failed[name]}
+                continue
             result = graph.finish()
             smoothed[name], fixes[name] = result.smoothed, result.fixes
             stats[name] = result.stats
-        return OnlineResult(self.vio_keyframes, self.causal, smoothed, fixes, stats, self.vio.calibration)
+        return OnlineResult(self.vio_keyframes, self.causal, smoothed, fixes, stats, self.vio.calibration,
+                            dict(self.failed))

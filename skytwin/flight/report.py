@@ -253,6 +253,8 @@ def metrics_table(metrics: dict) -> str:
         cw = m.get("camera_fault_windows") or {}
         label = (f"{name} (PARTIAL: {m['trajectory_coverage']:.0%} of its poses, {m['truth_coverage']:.0%} of the "
                  "truth)") if name in partial else name
+        if m.get("failed"):  # a pose graph that failed in flight: scored on its estimates up to then
+            label = f"{label} (FAILED in flight at {str(m['failed']).split(':')[0]})"
         rows.append(f"| {label} | {_fmt(m['ate_m'])} | {_fmt(m['ate_aligned_m'])} | {_fmt(m['rpe_1m'])} | "
                     f"{_fmt(m['rpe_10m'])} | {_fmt(m['nees_mean'])} | {_fmt(fw.get('max_m'))} | "
                     f"{_fmt(fw.get('rmse_m'))} | {_fmt(m['outside_faults_rmse_m'])} | {_fmt(cw.get('max_m'))} | "

@@ -88,6 +88,7 @@ def collect_methods(dataset: Path, flight, scenario: Scenario, progress: bool = 
     """{name: FusionResult} for every method of the flight: `vo_imu`, `gps_vo_imu`, `gps_vo_imu_naive` and
     `gps_vo_imu_twin` as they ran online in the loop; `gps_imu` over the recorded dataset (coverage checked),
     both with the scenario's estimator options."""
+    from skytwin.core.errors import FusionError
     from skytwin.flight.closed_loop import gps_imu_options, pose_graph_options
     from skytwin.fusion import run as fr
     from skytwin.fusion.vio_track import VioTrack
@@ -107,7 +108,13 @@ def collect_methods(dataset: Path, flight, scenario: Scenario, progress: bool = 
                                     dict(online.stats.get(name, {})))
     out["gps_vo_imu_twin"] = fr.FusionResult("gps_vo_imu_twin", flight.twin_estimates, [], [], {})
     t0, t1 = float(vio_track.t[0]), float(vio_track.t[-1])
-    for result in out.values():
+    for name, result in out.items():
+        if name in online.failed:  # scored on what it estimated before it failed, and marked so
+            log.error("%s failed in flight at %s; it is scored on its estimates up to then and marked failed",
+                      name, online.failed[name])
+            if not result.causal:
+                raise FusionError(f"{name} failed in flight before its first estimate ({online.failed[name]})")
+            continue
         fr.check_coverage(result, t0, t1)
     return out
 
@@ -220,6 +227,8 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
     t0 = time.perf_counter()
     bar = progress_bar(options.progress, "3/3 eval + report", 2, "steps")
     metrics, results = evaluate(flight.dataset, write_trajectories(work / "trajectories", fused, flight))
+    for name, why in flight.online.failed.items():  # metrics.json names a method that failed in flight
+        metrics["methods"][name]["failed"] = why
     lap("eval", t0)
     bar.update(1)
     t0 = time.perf_counter()
@@ -391,4 +400,7 @@ def summary_table(metrics: dict) -> str:
         fw = m.get("fault_windows") or {}
         lines.append(f"{name:<18} {f(m['ate_m'])} {f(m['ate_aligned_m'])} {f(m['rpe_1m'])} {f(m['rpe_10m'])} "
                      f"{f(m['nees_mean'], 7)} {f(fw.get('max_m'), 10)}")
+    for name, m in metrics["methods"].items():
+        if m.get("failed"):
+            lines.append(f"{name} FAILED in flight at {m['failed']}: scored on its estimates up to then")
     return "\n".join(lines)

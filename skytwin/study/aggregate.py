@@ -68,8 +68,9 @@ def _table(cells: list[FinishedCell]) -> dict[str, dict[str, list[tuple[int, flo
     for cell in sorted(cells, key=lambda c: c.seed):
         for method, metrics in read_methods(cell).items():
             per = table.setdefault(method, {m: [] for m in METRICS})
+            failed = bool(metrics.get("failed"))  # failed in flight: its partial scores are not comparable
             for metric in METRICS:
-                per[metric].append((cell.seed, metric_value(metrics, metric)))
+                per[metric].append((cell.seed, None if failed else metric_value(metrics, metric)))
     return table
 
 

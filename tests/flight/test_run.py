@@ -279,3 +279,18 @@ def test_twin_ekf_on_raw_fixes_holds_and_recovers(tmp_path) -> None:
     alarms = [r.split(",") for r in rows[1:] if ",drift_alarm," in r]
     assert alarms and all(r[9] for r in alarms)
     assert "Fault lifecycle: gps_vo_imu_twin" in (out / "report.md").read_text()
+
+
+def test_the_summary_names_a_method_that_failed_in_flight() -> None:
+    from skytwin.flight.report import metrics_table
+    from skytwin.flight.run import summary_table
+
+    row = {"ate_m": 1.0, "ate_aligned_m": 0.5, "rpe_1m": 0.1, "rpe_10m": 0.2, "nees_mean": 3.0,
+           "outside_faults_rmse_m": 1.0, "trajectory_coverage": 1.0, "truth_coverage": 0.6}
+    metrics = {"methods": {"gps_vo_imu": {**row, "failed": "t=237.56 s: pose graph: ISAM2 update failed"},
+                           "gps_vo_imu_twin": dict(row, truth_coverage=1.0)}}
+    text = summary_table(metrics)
+    assert "gps_vo_imu FAILED in flight at t=237.56 s: pose graph: ISAM2 update failed" in text
+    assert "gps_vo_imu_twin FAILED" not in text
+    table = metrics_table(metrics)
+    assert "gps_vo_imu (PARTIAL" in table and "FAILED in flight at t=237.56 s)" in table

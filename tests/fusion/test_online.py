@@ -10,10 +10,11 @@ import pytest
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import GpsFix, PoseEstimate
 from skytwin.fusion.gps import GpsTrack, to_enu
-from skytwin.fusion.online import mag_heading_rotation
+from skytwin.fusion.online import OnlineGpsVio, mag_heading_rotation
 from skytwin.fusion.options import PoseGraphOptions
 from skytwin.fusion.pose_graph import GpsVioGraph
 from skytwin.fusion.vio_track import VioTrack
+from skytwin.vio.options import VioConfig
 
 from .test_pose_graph import make_gps, make_vio
 
@@ -94,3 +95,15 @@ def test_mag_heading_known_answer(vio_yaw_deg) -> None:
     m_body = R_enu_body.unrotate(field_enu)
     got = mag_heading_rotation(m_body, R_vio_body.matrix(), declination)
     assert np.degrees(abs(gtsam.Rot3.Logmap(got.between(R_enu_vio))[2])) < 1e-6
+
+
+def test_a_graph_that_failed_in_flight_does_not_stop_the_others() -> None:
+    """`finish` names the graphs that failed in flight (as `add_frame` records them) and gives them no
+    smoothed trajectory or fix decisions, instead of raising: the flight's other methods are still scored."""
+    online = OnlineGpsVio(VioConfig(), {"latitude": 45.0, "longitude": 7.0, "altitude": 300.0})
+    for name in ("gps_vo_imu", "gps_vo_imu_naive"):
+        online.failed[name] = "t=237.56 s: pose graph: ISAM2 update failed"
+    result = online.finish()
+    assert result.failed == online.failed and result.failed is not online.failed
+    assert result.smoothed == {"gps_vo_imu": [], "gps_vo_imu_naive": []}
+    assert result.stats["gps_vo_imu"] == {"failed": "t=237.56 s: pose graph: ISAM2 update failed"}

@@ -35,6 +35,19 @@ def test_aggregates_and_pairs(cells) -> None:
     assert set(pairs["default"]) == {"gps_vo_imu_twin/gps_vo_imu", "gps_vo_imu_twin/gps_vo_imu_naive"}
 
 
+def test_a_method_that_failed_in_flight_is_left_out(cells) -> None:
+    """A pose graph that failed in flight is scored on its estimates up to then and marked `failed` in
+    metrics.json; those partial scores are not averaged with the full flights'."""
+    path = cells[0].run / "metrics.json"
+    metrics = json.loads(path.read_text())
+    metrics["methods"]["gps_vo_imu"]["failed"] = "t=237.56 s: pose graph: ISAM2 update failed"
+    path.write_text(json.dumps(metrics))
+    aggregates, pairs = aggregate(cells)
+    assert aggregates["default"]["gps_vo_imu"]["ate_m"]["n"] == 2
+    assert aggregates["default"]["gps_vo_imu_naive"]["ate_m"]["n"] == 3
+    assert pairs["default"]["gps_vo_imu_twin/gps_vo_imu"]["ate_m"]["n"] == 2
+
+
 def test_order_does_not_matter(cells) -> None:
     assert aggregate(cells) == aggregate(list(reversed(cells)))
 
