@@ -150,7 +150,7 @@ class OnlineGpsVio:
                 headline = " ".join(str(error).split("Thrown when")[0].split())  # one line, not GTSAM's essay
                 self.failed[name] = f"t={estimate.t:.2f} s: {headline[:300]}"
                 self._latest.pop(name, None)
-                log.error("online %s failed at t=%.2f s and stops (%s)", name, estimate.t, error)
+                log.error("online %s failed and stops: %s", name, self.failed[name])
                 continue
             if out is not None:
                 self.causal[name].append(out)
