@@ -4,7 +4,8 @@ State (error-state EKF, world ENU, body FLU): position p [m], velocity v [m/s], 
 with a world-frame (left) attitude error δθ [rad]: R = Exp(δθ)·R̂, and the twin's model error as an
 acceleration b [m/s²] (the wind and parameter errors the nominal twin does not know), a first-order
 Markov process exactly in the paper's form (eq. 17–18: ḃ = −β·b + w, φ = e^(−βT)). Error state
-x = [δp, δv, δθ, δb] (12).
+x = [δp, δv, δθ, δb] (12); on raw fixes the receiver's slow error follows (3), and from the first barometer
+sample the barometer's bias and the VIO's vertical velocity error (2).
 
 Process model = the twin's prediction. Between two estimate times t₀ < t₁ the twin gives its state at
 t₀ *after* its re-synchronisation (`TwinStep.base`) and its prediction at t₁; the filter applies the
@@ -38,7 +39,9 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
   consecutive innovations pass the gate; then the CUSUM and window restart. Without any velocity
   measurement for `max_fault_unaided_s` the drift detector is off (only the χ² gate acts, so the
   position keeps the velocity observable), a fault ends, and a position gated for that long is taken
-  from the measurement again (`position_reset`): unaided dead reckoning on the twin has no bound.
+  from the measurement again (`position_reset`): unaided dead reckoning on the twin has no bound. A hold
+  also ends that way when its horizontal innovation has moved faster than `hold_divergence_m_s` for a whole
+  `hold_divergence_window_s` (`_hold_diverged`): the estimate, not the receiver, is running away.
   While in fault the position variance grows by `fault_q_position_m2_s` per second on top of Q (the
   dead reckoning may carry part of the fault accepted before the alarm), so a filter that is itself off
   can come back; a ramp or step that persists keeps its innovations outside the gate.
@@ -49,7 +52,8 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
   Outputs already given are not changed (the output is causal); only the current state is.
 Barometer (`baro` samples per step, `TwinEkfOptions.baro`): the mean ISA altitude of the samples since the
 last step is the height plus a bias, z = p_z − v_z·(t − t̄) + b_baro + white, on a χ²₁ gate of its own; the
-bias is a random walk, a state added at the first sample (b = altitude − p̂_z then, with its covariance: the
+bias is a random walk (plus, with `baro_bias_sigma_m`, a first-order Markov share about its start value), a
+state added at the first sample (b = altitude − p̂_z then, with its covariance: the
 barometer is zeroed where the filter then stands) and started again after `baro_reset_s` outside its gate.
 It is the height's reference between fixes and through every horizontal fault, so the height no longer
 rides on the VIO's vertical velocity, and the receiver's vertical bias becomes observable against it.
