@@ -236,7 +236,7 @@ class OnlineGpsVio:
         smoothed, fixes, stats = {}, {}, {"vio": self.vio.stats, "gps_dropped": len(self.gps_dropped)}
         for name, graph in self.graphs.items():
             if name in self.failed:
-                smoothed[name], fixes[name], stats[name] = [], [], {"failed": self.failed[name]}
+                smoothed[name], fixes[name] = [], []
                 continue
             result = graph.finish()
             smoothed[name], fixes[name] = result.smoothed, result.fixes

@@ -106,4 +106,4 @@ def test_a_graph_that_failed_in_flight_does_not_stop_the_others() -> None:
     result = online.finish()
     assert result.failed == online.failed and result.failed is not online.failed
     assert result.smoothed == {"gps_vo_imu": [], "gps_vo_imu_naive": []}
-    assert result.stats["gps_vo_imu"] == {"failed": "t=237.56 s: pose graph: ISAM2 update failed"}
+    assert "gps_vo_imu" not in result.stats  # the reason lives in `failed` only
