@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 #: optical (x right, y down, z forward) → OpenGL camera (x right, y up, z backward)
 _OPTICAL_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 
-__all__ = ["CameraMotion", "RenderTruth", "RgbdCamera"]
+__all__ = ["CameraMotion", "CameraSpec", "RenderTruth", "RgbdCamera"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,30 @@ class RenderTruth:
     blur_px: float
 
 
+@dataclass(frozen=True)
+class CameraSpec:
+    """What a camera built with these arguments delivers, known before any GL or image processing: its
+    effects, their constants, its intrinsics (with lens distortion, carrying the coefficients) and depth
+    units per metre."""
+
+    intrinsics: Intrinsics
+    effects: tuple[str, ...]
+    effect_params: EffectParams
+    depth_scale: float
+
+    @classmethod
+    def of(cls, intrinsics: Intrinsics, effects="default", effect_params: EffectParams | None = None,
+           depth_params: DepthNoiseParams | None = None) -> CameraSpec:
+        if not isinstance(intrinsics, Intrinsics):
+            raise RenderError(f"intrinsics: expected skytwin Intrinsics, got {type(intrinsics).__name__}")
+        effects = validate_effects(effects)
+        effect_params = effect_params or EffectParams()
+        if "distortion" in effects:
+            intrinsics = Intrinsics(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy, intrinsics.width,
+                                    intrinsics.height, "radtan", tuple(effect_params.distortion_coefficients))
+        return cls(intrinsics, effects, effect_params, (depth_params or DepthNoiseParams()).depth_scale)
+
+
 class RgbdCamera:
     """Off-screen RGB-D camera. One GL context per camera; not thread-safe (GL is single-threaded).
 
@@ -61,16 +85,8 @@ class RgbdCamera:
     def __init__(self, intrinsics: Intrinsics = D435_COLOR_640x480, effects="default", seed: int = 0,
                  playground=None, effect_params: EffectParams | None = None,
                  depth_params: DepthNoiseParams | None = None, depth_noise: bool = True) -> None:
-        if not isinstance(intrinsics, Intrinsics):
-            raise RenderError(f"intrinsics: expected skytwin Intrinsics, got {type(intrinsics).__name__}")
-        self.effects = validate_effects(effects)
-        self.effect_params = effect_params or EffectParams()
-        if "distortion" in self.effects:
-            coefficients = tuple(self.effect_params.distortion_coefficients)
-            self.intrinsics = Intrinsics(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
-                                         intrinsics.width, intrinsics.height, "radtan", coefficients)
-        else:
-            self.intrinsics = intrinsics
+        spec = CameraSpec.of(intrinsics, effects, effect_params, depth_params)
+        self.effects, self.effect_params, self.intrinsics = spec.effects, spec.effect_params, spec.intrinsics
         self.seed = seed
         if playground is None:
             from skytwin.scene.playground import build_playground
@@ -81,10 +97,11 @@ class RgbdCamera:
         self._colors = ColorPipeline(self._render_intrinsics, self.effects, seed, self.effect_params)
         self._depth = DepthSensor(self.intrinsics.width, self.intrinsics.height, self.intrinsics.fx, seed,
                                   depth_params, enabled=depth_noise)
-        self.depth_scale = self._depth.params.depth_scale
+        self.depth_scale = spec.depth_scale
         self._gl = None
         # one worker keeps effect state (auto-exposure, RNG) in submission order: deterministic
         self._post = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rgbd-effects")
+        self._depth_worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rgbd-depth")
 
     # -- GL ------------------------------------------------------------------------------------------------
     def _ensure_gl(self) -> None:
@@ -111,6 +128,7 @@ class RgbdCamera:
 
     def close(self) -> None:
         self._post.shutdown(wait=True)
+        self._depth_worker.shutdown(wait=True)
         if self._gl is not None:
             self._gl[0].delete()
             self._gl = None
@@ -209,8 +227,11 @@ class RgbdCamera:
             map_x, map_y = self._distortion_maps
             clean_rgb = cv2.remap(clean_rgb, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             depth_m = cv2.remap(depth_m, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+        # the depth model's draws on a second worker while the colour effects run here (OpenCV and numpy
+        # release the GIL); each keeps its own seeded generators, so the numbers do not depend on the overlap
+        depth_part = self._depth_worker.submit(self._depth.measure_before_color, depth_m)
         rgb, exposure = self._colors.apply(clean_rgb, depth_m, t, motion)
-        depth = self._depth.measure(depth_m, rgb)
+        depth = depth_part.result()(rgb)
         frame = RgbdFrame(t=t, rgb=rgb, depth=depth, intrinsics=self.intrinsics, depth_scale=self.depth_scale)
         truth = RenderTruth(t, depth_m, clean_rgb, T_world_camera, exposure.exposure_s, exposure.gain,
                             exposure.blur_px)

@@ -69,11 +69,18 @@ class DepthSensor:
 
     def measure(self, depth_m: np.ndarray, rgb: np.ndarray | None = None) -> np.ndarray:
         """Noisy uint16 depth aligned with `depth_m` (z-depth, metres; 0 = no surface)."""
+        return self.measure_before_color(depth_m, with_color=rgb is not None)(rgb)
+
+    def measure_before_color(self, depth_m: np.ndarray, with_color: bool = True):
+        """`measure` in two parts, so the depth model can run beside the colour effects: everything but the
+        dark-surface dropout now (every random draw included, in `measure`'s order), and a function of the
+        final colour image that finishes the depth. The same numbers as `measure(depth_m, rgb)`."""
         p = self.params
         z = depth_m.astype(np.float32, copy=False)
         if not self.enabled:
             valid = cv2.inRange(z, p.min_depth_m, p.max_depth_m)
-            return np.where(valid > 0, z * np.float32(p.depth_scale) + np.float32(0.5), 0).astype(np.uint16)
+            depth = np.where(valid > 0, z * np.float32(p.depth_scale) + np.float32(0.5), 0).astype(np.uint16)
+            return lambda rgb: depth
         fb = np.float32(p.focal_depth_px * p.baseline_m)
         cv2.setRNGSeed(int(self._rng.integers(0, 2**31 - 1)))
         if p.flying_pixel_fraction > 0:
@@ -96,17 +103,24 @@ class DepthSensor:
         # uniform draws in [0, 65536) from OpenCV's RNG, seeded from our Generator above
         cv2.randu(self._uniform, 0, 65536)
         valid[self._uniform < int(p.speckle_dropout * 65536)] = 0
-        if rgb is not None and p.dark_dropout > 0:
-            dark = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) < p.dark_threshold
-            cv2.randu(self._uniform, 0, 65536)
-            valid[dark & (self._uniform < int(p.dark_dropout * 65536))] = 0
+        dark_draw = None
+        if with_color and p.dark_dropout > 0:
+            dark_draw = np.empty_like(self._uniform)
+            cv2.randu(dark_draw, 0, 65536)
         if p.grazing_start_deg < 90.0:
             cv2.randu(self._uniform, 0, 65536)
             valid[self._uniform < self._grazing_dropout(depth_m.astype(np.float32, copy=False)) * 65536] = 0
         noisy *= np.float32(p.depth_scale)
         noisy += np.float32(0.5)
-        noisy[valid == 0] = 0.0
-        return noisy.astype(np.uint16)
+
+        def finish(rgb: np.ndarray | None) -> np.ndarray:
+            if dark_draw is not None and rgb is not None:
+                dark = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) < p.dark_threshold
+                valid[dark & (dark_draw < int(p.dark_dropout * 65536))] = 0
+            noisy[valid == 0] = 0.0
+            return noisy.astype(np.uint16)
+
+        return finish
 
     def _correlate(self, noise: np.ndarray) -> np.ndarray:
         """White noise blurred by a Gaussian of `correlation_px`, rescaled so each pixel keeps its σ."""

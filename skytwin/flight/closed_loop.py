@@ -61,6 +61,9 @@ class LoopOptions:
     ekf_options: dict = field(default_factory=lambda: {"q_velocity_sigma_m_s": 0.5, "r_floor_m": 0.7,
                                                         "rollback_min_s": 10.0})
     images: bool = True  #: record the camera's PNGs (False: the frames still feed the VIO; no images written)
+    #: render in a process of its own (`skytwin.render.camera_process`): the same frames, and the render
+    #: overlaps the loop's Python on the other core; False renders in this process (a benchmark's baseline)
+    camera_process: bool = True
 
 
 @dataclass
@@ -231,7 +234,7 @@ class ClosedLoop:
 
         self.scenario, self.options, self.pacer = scenario, options, pacer
         ekf_options = twin_ekf_options(scenario, options)
-        self.rig = Rig.build(scenario, camera=True)
+        self.rig = Rig.build(scenario, camera=True, camera_process=options.camera_process)
         self.loop_imu = self.rig.online_imu()  # the same stream "imu0", measured one sample at a time
         self.estimator = online_estimator(self.rig)
         self.writer = DatasetWriter(out, self.rig.dataset_meta(), force=False, encode_workers=2,

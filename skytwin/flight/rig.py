@@ -104,10 +104,11 @@ class Rig:
 
     @classmethod
     def build(cls, scenario: Scenario, *, scene: bool = True, playground=None, camera: bool = False,
-              effect_params=None) -> Rig:
+              effect_params=None, camera_process: bool = False) -> Rig:
         """The rig of `scenario`: with `scene`, the playground (`playground` or the scenario's) is in the
         physics world and hides GPS satellites; `camera` renders it (`effect_params` replaces the camera's
-        default constants)."""
+        default constants), in a process of its own with `camera_process` (the same frames; the render
+        overlaps the caller's Python on the other core)."""
         from skytwin.scene.playground import build_playground, mujoco_geoms_xml
         from skytwin.vehicle.scenario import real_vehicle
         from skytwin.vehicle.sensors import SensorSuite
@@ -129,11 +130,12 @@ class Rig:
                   calibration.T_body_camera_written, calibration, playground if scene else None)
         rig._stamps = calibration.stamp_rng(scenario)
         if camera:
-            rig.camera = rig._make_camera(effect_params)
+            rig.camera = rig._make_camera(effect_params, camera_process)
         return rig
 
-    def _make_camera(self, effect_params):
+    def _make_camera(self, effect_params, in_process: bool):
         from skytwin.render.camera import RgbdCamera
+        from skytwin.render.camera_process import CameraProcess
         from skytwin.render.depth_noise import REALISTIC_DEPTH
         from skytwin.render.effects import DEFAULT_EFFECTS, EffectParams
 
@@ -148,9 +150,13 @@ class Rig:
             effect_params = replace(effect_params or EffectParams(),
                                     line_readout_s=ROLLING_SHUTTER_READOUT_S / s.camera.resolution[1])
         depth_params = REALISTIC_DEPTH if s.sensor_realism == "on" else None  # correlated, grazing, flying pixels
-        rgbd = RgbdCamera(self.calibration.intrinsics_true, effects=effects, seed=int(s.rng("cam0").integers(2**31)),
-                          playground=self.playground, effect_params=effect_params, depth_params=depth_params)
-        rgbd.render_raw = _timed(rgbd.render_raw, self.stages, "render")  # splits GL from the effects
+        camera_class = CameraProcess if in_process else RgbdCamera
+        rgbd = camera_class(self.calibration.intrinsics_true, effects=effects, seed=int(s.rng("cam0").integers(2**31)),
+                            playground=self.playground, effect_params=effect_params, depth_params=depth_params)
+        if in_process:  # the GL render and the effects both run in the process: "effects" is the wait for them
+            rgbd.render_async = _timed(rgbd.render_async, self.stages, "render")
+        else:
+            rgbd.render_raw = _timed(rgbd.render_raw, self.stages, "render")  # splits GL from the effects
         if "rolling_shutter" in rgbd.effects:
             self.calibration = replace(self.calibration, line_delay_s=float(rgbd.effect_params.line_readout_s))
         return rgbd

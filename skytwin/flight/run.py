@@ -69,6 +69,7 @@ class RunOptions:
     #: "png": the dataset with its images; "none": no images (trajectories, metrics, figures and the small
     #: sensor CSVs only; the report's sample frames are kept in memory). The same numbers either way.
     dataset: str = "png"
+    camera_process: bool = True  #: render in a process of its own (the same numbers; False: in this one)
 
 
 DATASET_CHOICES = ("png", "none")
@@ -218,7 +219,7 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
 
     t0 = time.perf_counter()
     loop = LoopOptions(measurement=options.measurement, link_guard_s=options.link_guard_s,
-                       images=options.dataset == "png")
+                       images=options.dataset == "png", camera_process=options.camera_process)
     flight = fly(scenario, work / "dataset", work, loop, progress=options.progress, pacer=pacer)
     lap("flight", t0)
     t0 = time.perf_counter()
