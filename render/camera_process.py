@@ -22,6 +22,7 @@ The process is spawned (a clean interpreter), so a script that builds one must g
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from collections import deque
 from dataclasses import fields
 
@@ -73,6 +74,8 @@ def _unpack(packed: tuple, slot: np.ndarray) -> tuple:
 
 def _serve(conn, camera_kwargs: dict, shared) -> None:
     """The process's loop: build the camera, then render each request in order until told to stop."""
+    # Ctrl-C reaches the whole process group: the flight handles it and closes this process
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         from skytwin.render.camera import RgbdCamera
 
