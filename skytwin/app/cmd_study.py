@@ -22,8 +22,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--address", metavar="auto|HOST:PORT",
                         help="Ray cluster to use (default: start a local loopback one); --executor ray only")
     parser.add_argument("--workers", type=int, metavar="N",
-                        help="cells in flight (default: the CPUs, or the Ray cluster's; one run keeps about one "
-                        "core busy)")
+                        help="cells in flight (default: the CPUs, or the Ray cluster's; one run keeps 1-1.5 cores "
+                        "busy, so this keeps every core busy)")
     parser.add_argument("--allow-tuning-seeds", action="store_true",
                         help="allow seeds of the tuning set (assets/seeds.yaml); the outputs are labelled so")
     parser.add_argument("--force", action="store_true",

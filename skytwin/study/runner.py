@@ -43,8 +43,9 @@ log = logging.getLogger(__name__)
 
 STALE_DIR = ".stale"
 STUDY_FORMAT = "skytwin-study/1"
-#: CPUs one cell keeps busy: a 10-s `skytwin run` uses about one core on average (CPU time ≈ wall time), and
-#: 2 cells in flight on 2 cores finished `smoke` in 124 s against 204 s one at a time (BENCHMARKS.md, Studies)
+#: CPUs one cell is given: a 10-s `skytwin run` uses about one core on average (CPU time ≈ wall time), a 125-s one
+#: about 1.5 (its camera renders in a process of its own); 2 cells in flight on 2 cores finished `smoke` in 124 s
+#: against 204 s one at a time, and `paper-quick` in 45 min with 1.9 cores busy (BENCHMARKS.md, Studies)
 CPUS_PER_CELL = 1
 MANIFEST_SAVE_INTERVAL_S = 2.0
 
