@@ -77,7 +77,9 @@ def ate_bar_chart(aggregates: dict) -> str | None:
         ax.bar(x + (k - (len(labels) - 1) / 2) * width, means, width, yerr=[lo, hi], capsize=3, label=label)
     ax.set_xticks(x, methods, rotation=20, ha="right")
     ax.set_ylabel("ATE [m] (mean, 95 % CI)")
-    ax.set_title("ATE per method across seeds")
+    # `ate_m` as `skytwin eval` scores it: in ENU, unaligned; a method whose frame is not ENU (the VIO) aligned
+    ax.set_title("ATE per method across seeds (ENU, unaligned; SE(3)-aligned for a method not in ENU, e.g. a VIO)",
+                 fontsize=10)
     ax.legend(title="scenario")
     ax.grid(axis="y", alpha=0.3)
     return _figure_png(fig)
