@@ -322,13 +322,15 @@ def test_raw_fixes_hold_is_bounded() -> None:
 
 
 
-@pytest.mark.xfail(strict=True, reason="known: the position σ grows during a long hold until the stepped fixes "
-                   "pass the gate, and the hold recovers onto them inside the window (paper seeds 1001 and 1004 "
-                   "of the closed loop do the same, then hold again from the step's end to the flight's end)")
+@pytest.mark.xfail(strict=True, reason="known: during a long hold the receiver-bias state's variance returns "
+                   "towards its stationary value and the receiver's own slow error can cancel part of the step, "
+                   "so the stepped fixes pass the gate and the hold recovers onto them inside the window (paper "
+                   "seeds 1001 and 1004 of the closed loop do the same, then hold from the step's end on)")
 def test_a_hold_does_not_recover_onto_the_stepped_fixes() -> None:
     ts, _err, _fix_err, ekf = fly_fixes(seed=2)
     inside = [r.t for r in ekf.records if r.decision == "recovered" and STEP[0] < r.t < STEP[1]]
     assert not inside, f"recovered at {inside} s, inside the step window {STEP}"
+
 
 def test_raw_fixes_take_the_launch_pad_height() -> None:
     """With the pad's height known, the first fix's vertical error goes into the receiver-bias state."""
