@@ -270,7 +270,8 @@ class ClosedLoop:
             bar.update(min(step, bar.total - bar.n))
             self.pacer.wait(t)
 
-        sinks = [DatasetSink(self.writer, self.rig.sensors.imu), stream]
+        # without images the dataset is a study's record: the control logs at the twin's setpoint rate
+        sinks = [DatasetSink(self.writer, self.rig.sensors.imu, None if o.images else o.setpoint_rate_hz), stream]
         if not o.images:  # the report's sample frames, kept in memory instead of read back from the PNGs
             every = round(1.0 / (s.camera.rate_hz * self.rig.sim.dt))
             self.samples = SampleFrames(round(s.duration_s / self.rig.sim.dt) // every + 1)

@@ -61,8 +61,10 @@ class DatasetSink(Sink):
     """Records the flight as a dataset (EuRoC + TUM) through a `DatasetWriter`; the IMU is measured here, in
     batches, by `imu_model` (the dataset's `imu0` stream), with the matching ground-truth rows."""
 
-    def __init__(self, writer, imu_model) -> None:
+    def __init__(self, writer, imu_model, control_log_rate_hz: float | None = None) -> None:
         self.writer, self.imu_model = writer, imu_model
+        #: setpoint0/actuator0 rate [Hz]; None: every control step
+        self.control_log_rate_hz = control_log_rate_hz
         self._states: list[BodyState] = []
 
     def imu_state(self, state: BodyState) -> None:
@@ -98,21 +100,27 @@ class DatasetSink(Sink):
 
     def finish(self, driver) -> Path:
         self.flush()
-        write_flight_logs(self.writer, driver)
+        write_flight_logs(self.writer, driver, self.control_log_rate_hz)
         return self.writer.close()
 
     def abort(self) -> None:
         self.writer.abort()
 
 
-def write_flight_logs(writer, driver) -> None:
-    """The setpoints a `FlightDriver` was asked to fly and the rotor commands it gave (setpoint0, actuator0)."""
+def write_flight_logs(writer, driver, rate_hz: float | None = None) -> None:
+    """The setpoints a `FlightDriver` was asked to fly and the rotor commands it gave (setpoint0, actuator0).
+
+    `rate_hz` keeps every n-th control step (n = round(1 / (rate_hz · control dt)), from the first): a study's
+    flight records them at the rate the twin receives setpoints, which is all a replay of the twin reads,
+    at an eighth of the disk of the 400-Hz control log. None keeps every step.
+    """
+    every = 1 if rate_hz is None else max(1, round(1.0 / (rate_hz * driver.control_dt)))
     log_sp = driver.setpoint_log()
-    for i in range(len(log_sp)):
+    for i in range(0, len(log_sp), every):
         writer.setpoint(Setpoint(float(log_sp.t[i]), log_sp.position[i], log_sp.velocity[i], float(log_sp.yaw[i]),
                                  log_sp.acceleration[i]))
     t_u, u = driver.actuator_log()
-    for ti, ui in zip(t_u, u, strict=True):
+    for ti, ui in zip(t_u[::every], u[::every], strict=True):
         writer.actuator(ActuatorCommand(float(ti), np.clip(ui, 0.0, 1.0)))
 
 

@@ -14,7 +14,8 @@
 
 t = 0 is the scenario start; EuRoC timestamps are integer ns, TUM ones the same instants in seconds.
 `tum/groundtruth.txt` is the colour camera's pose (T_world_cam = T_world_body · T_BS); the TUM lists
-point at the mav0 images (`../mav0/cam0/data/<ns>.png`), no second copy.
+point at the mav0 images (`../mav0/cam0/data/<ns>.png`), no second copy. Without images (`images=False`)
+there is no tum/groundtruth.txt either: the body's truth stays in state_groundtruth_estimate0.
 
 Atomic: everything goes into a hidden temp dir beside the target (`.NAME.partial-XXXX`), renamed to
 OUT only when complete. An existing OUT is refused unless `force`. Any OSError (full disk,
@@ -198,7 +199,8 @@ class DatasetWriter:
                  images: bool = True) -> None:
         self.out_dir = Path(out_dir).absolute()
         self.meta = meta
-        #: write the camera's PNGs (False: `frame` records nothing; cam0/depth0 keep only their sensor.yaml)
+        #: write the camera's PNGs (False: `frame` records nothing; cam0/depth0 keep only their sensor.yaml, and
+        #: tum/ only kalibr_imu.yaml)
         self.images = images
         self.force = force
         self.stats = WriterStats()
@@ -251,9 +253,10 @@ class DatasetWriter:
         (self._tmp / "truth").mkdir()
         if self.meta.wind:
             self._tables["wind"] = _Table(self._tmp / "truth" / "wind.csv", WIND_HEADER, "truth/wind.csv")
-        self._tables["tum_gt"] = _Table(self._tmp / "tum" / "groundtruth.txt",
-                                        "# colour camera (cam0 optical) pose in world ENU, TUM convention\n"
-                                        "# timestamp tx ty tz qx qy qz qw", "tum/groundtruth.txt")
+        if self.images:  # the camera's pose is for TUM RGB-D tools, which need the images beside it
+            self._tables["tum_gt"] = _Table(self._tmp / "tum" / "groundtruth.txt",
+                                            "# colour camera (cam0 optical) pose in world ENU, TUM convention\n"
+                                            "# timestamp tx ty tz qx qy qz qw", "tum/groundtruth.txt")
 
     def _guard(self, fn, *args) -> None:
         if self._closed:
@@ -332,14 +335,15 @@ class DatasetWriter:
         q_c[q_c[:, 3] < 0] *= -1.0
 
         def write() -> None:
-            gt, tum = self._tables["state_groundtruth_estimate0"], self._tables["tum_gt"]
+            gt, tum = self._tables["state_groundtruth_estimate0"], self._tables.get("tum_gt")
             rows = zip(t.tolist(), p.tolist(), q.tolist(), np.asarray(velocity_world).tolist(),
                        np.asarray(bias_gyro).tolist(), np.asarray(bias_accel).tolist(), p_c.tolist(), q_c.tolist(),
                        strict=True)
             for ti, pi, qi, vi, bw, ba, pc, qc in rows:
                 ns = seconds_to_ns(ti)
                 gt.row(ns, [*pi, *qi, *vi, *bw, *ba])
-                tum.text_row(ns, " ".join([ns_to_tum(ns), *(fmt(v) for v in pc), *(fmt(v) for v in qc)]))
+                if tum is not None:
+                    tum.text_row(ns, " ".join([ns_to_tum(ns), *(fmt(v) for v in pc), *(fmt(v) for v in qc)]))
 
         self._guard(write)
 

@@ -137,6 +137,22 @@ def test_dataset_none_gives_the_same_numbers_without_images(run_out, tmp_path) -
     assert (lean / "dataset" / "mav0" / "cam0" / "sensor.yaml").is_file()
     # the report still shows the same sample frames, kept in memory during the flight
     assert (lean / "figures" / "frames.png").read_bytes() == (out / "figures" / "frames.png").read_bytes()
+    # the control logs at the twin's 50-Hz setpoint rate: every 8th row of the 400-Hz log, the header kept
+    for log in ("setpoint0", "actuator0"):
+        rows = (out / "dataset" / "mav0" / log / "data.csv").read_text().splitlines()
+        assert (lean / "dataset" / "mav0" / log / "data.csv").read_text().splitlines() == rows[:1] + rows[1::8]
+    assert not (lean / "dataset" / "tum" / "groundtruth.txt").exists()
+    assert (out / "dataset" / "tum" / "groundtruth.txt").is_file()
+    # and a replay of the twin reads the same setpoints from either
+    replayed = []
+    for o in (out, lean):
+        target = tmp_path / f"{o.name}.twin.txt"
+        proc = subprocess.run([sys.executable, "-m", "skytwin.app.cli", "twin-fuse", "--dataset", str(o / "dataset"),
+                               "--measurement", str(o / "trajectories" / "gps_vo_imu_naive.txt"), "--out",
+                               str(target)], capture_output=True, text=True, timeout=240)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        replayed.append(target.read_bytes())
+    assert replayed[0] == replayed[1]
 
 
 def test_bad_twin_ekf_field_in_the_scenario(tmp_path) -> None:
