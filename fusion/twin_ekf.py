@@ -50,6 +50,11 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
   start of the NIS window, and at least `rollback_min_s` back) and replays the steps since, with the
   same twin increments and velocity and attitude updates but without their position measurements.
   Outputs already given are not changed (the output is causal); only the current state is.
+- Jumps (raw fixes, `jump_sigma`): `FixJumps` follows each fix against the filter's dead reckoning. When the
+  last `rollback_min_s` before an alarm hold a level shift of more than `jump_sigma` × the receiver's slow-error
+  σ (a step fault's start; the end of a slow fault the filter had followed shifts less), the hold recovers
+  only after a later shift has brought the fixes back to within half that of their level before it. A long
+  hold's growing covariance would otherwise let the stepped fixes in. `max_hold_s` still ends such a hold.
 Barometer (`baro` samples per step, `TwinEkfOptions.baro`): the mean ISA altitude of the samples since the
 last step is the height plus a bias, z = p_z − v_z·(t − t̄) + b_baro + white, on a χ²₁ gate of its own; the
 bias is a random walk (plus, with `baro_bias_sigma_m`, a first-order Markov share about its start value), a
@@ -79,6 +84,7 @@ from skytwin.core.atmosphere import isa_altitude_m
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import BaroSample, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
+from skytwin.fusion.fix_jumps import FixJumps
 from skytwin.fusion.gating import Cusum
 
 
@@ -170,6 +176,13 @@ class TwinEkf:
         self.hold_innovations: list[tuple[float, np.ndarray]] = []
         self.hold_diverging_since: float | None = None  #: since when [s] that innovation has moved too fast
         self.recover_gate = float(chi2.ppf(o.window_p, dof * o.recover_count))
+        #: raw fixes: the last fix's horizontal residual against p + b_gps once its step was done [m, ENU]
+        self.fix_residual: np.ndarray | None = None
+        self.fix_jumps = FixJumps()  #: the fixes against the dead reckoning, for their level shifts (`jump_sigma`)
+        #: the fix index of the shift that opened the hold, which its recovery waits to see undone; None: no
+        #: jump opened the hold, or it has been undone
+        self.open_jump: int | None = None
+        self.jump_note = ""  #: why the open jump no longer holds the recovery, for the recovery's reason
         self.t: float | None = None
         self.p = np.zeros(3)
         self.v = np.zeros(3)
@@ -401,6 +414,8 @@ class TwinEkf:
                              self._baro))
         if rec.decision == "drift_alarm" and self.options.rollback:
             self._rollback(rec)
+        if self.gps_bias_state and z is not None and np.isfinite(np.asarray(z.position_world, dtype=float)).all():
+            self.fix_residual = np.asarray(z.position_world, dtype=float)[:2] - (self.p + self.bg)[:2]
         return self.output(rec)
 
     def _rollback(self, rec: TwinEkfRecord) -> None:
@@ -589,6 +604,36 @@ class TwinEkf:
         slope = dt @ (nus - nus.mean(axis=0)) / float(dt @ dt)
         return float(np.linalg.norm(slope))
 
+    def _jump_threshold(self) -> float:
+        """`jump_sigma` × the stationary horizontal σ [m] of the receiver's slow error at the last fix's eph."""
+        return self.options.jump_sigma * float(np.mean(self._gps_bias_sigma()[:2]))
+
+    def _track_fix(self, t: float, nu_h: np.ndarray) -> int | None:
+        """Add this fix to `fix_jumps` (raw fixes with `jump_sigma` only): its innovation less the previous fix's
+        residual is the fix's change less the filter's own change of p + b_gps in between (the twin's
+        increments and the VIO's velocity). Returns its index."""
+        if not self.gps_bias_state or self.options.jump_sigma is None:
+            return None
+        change = None if self.fix_residual is None else np.asarray(nu_h, dtype=float) - self.fix_residual
+        return self.fix_jumps.add(t, change)
+
+    def _review_open_jump(self, index: int | None) -> None:
+        """In a hold a jump opened: re-measure that shift with the fixes since, and look for the one undoing it.
+        Either clears `open_jump` and says why in `jump_note`."""
+        if self.open_jump is None or index is None:
+            return
+        threshold = self._jump_threshold()
+        measured = self.fix_jumps.shift(self.open_jump)
+        if measured is None or float(np.linalg.norm(measured[0])) <= threshold:
+            self.open_jump = None
+            self.jump_note = "; the onset's shift measured less than a jump over more fixes"
+            return
+        undo = self.fix_jumps.undoing(self.open_jump, measured[0], 0.5 * threshold)
+        if undo is not None:
+            self.open_jump = None
+            self.ok_run = min(self.ok_run, index - undo + 1)  # only what passed since the fixes jumped back counts
+            self.jump_note = f"; the jump was undone at {self.fix_jumps.time_of(undo):.1f} s"
+
     def _position(self, z: PoseEstimate, rec: TwinEkfRecord) -> None:
         o = self.options
         if not np.isfinite(np.asarray(z.position_world, dtype=float)).all():  # no fix at this step (raw fixes
@@ -602,6 +647,7 @@ class TwinEkf:
         nis, S = self._innovation(nu, H, Rm)
         rec.nis_position = nis
         passes = nis <= self.position_gate
+        fix_index = self._track_fix(float(z.t), nu_all[:2])
         self.cusum.update(np.clip(nu / np.sqrt(np.diag(S)), -o.cusum_clip, o.cusum_clip))
         self.cusum.pos = np.minimum(self.cusum.pos, o.cusum_cap)
         self.cusum.neg = np.minimum(self.cusum.neg, o.cusum_cap)
@@ -621,7 +667,7 @@ class TwinEkf:
                    f"{o.hold_divergence_window_s:g} s (now {rate:.1f} m/s): the estimate (not the receiver) is "
                    "running away" if self._hold_diverged(float(z.t), rate) else None)
             if why is not None:
-                self.fault = False
+                self.fault, self.open_jump, self.jump_note = False, None, ""
                 self.nis_window.clear()
                 self.cusum.reset()
                 self._reset_position(z, R_all)
@@ -632,10 +678,15 @@ class TwinEkf:
             # down or (`recover_on_window`) those innovations' summed NIS is inside its χ²(3·count) quantile at
             # `window_p`. After a long hold the state carries a legitimate offset against the measurement (the
             # receiver's slow error moved while unobserved; a pose graph lets a fault it absorbed go slowly):
-            # consistent but not zero-mean, it would hold the CUSUM up forever
+            # consistent but not zero-mean, it would hold the CUSUM up forever. A hold that a jump opened (a step
+            # fault's start) also waits for a later jump to undo it: during a long hold the receiver-bias state's
+            # variance returns to its stationary value and the receiver's own slow error can cancel part of the
+            # step, until the stepped fixes pass the gate
             window_ok = (o.recover_on_window and len(self.recent_nis) == o.recover_count
                          and sum(self.recent_nis) <= self.recover_gate)
-            if self.ok_run >= o.recover_count and (self.cusum.level < o.recover_level or window_ok):
+            self._review_open_jump(fix_index)
+            if (self.open_jump is None and self.ok_run >= o.recover_count
+                    and (self.cusum.level < o.recover_level or window_ok)):
                 self.fault = False
                 self.nis_window.clear()
                 self.cusum.reset()
@@ -643,6 +694,8 @@ class TwinEkf:
                 rec.reason = (f"gate passed {self.ok_run} times in a row and CUSUM {self.cusum.level:.2f}"
                               f" < {o.recover_level:g}" if not window_ok else
                               f"gate passed {self.ok_run} times in a row and the window NIS is consistent")
+                rec.reason += self.jump_note
+                self.jump_note = ""
                 self._update(nu, H, Rm)
             else:
                 rec.decision = "fault_hold"
@@ -656,6 +709,14 @@ class TwinEkf:
             rec.decision = "drift_alarm"
             rec.reason = (f"CUSUM {self.cusum.level:.1f} > {o.cusum_h:g}" if cusum_alarm else
                           f"window NIS {rec.window_nis:.0f} > {self.window_gate:.0f}")
+            self.open_jump = None
+            if fix_index is not None:  # the fault's start: the largest shift of the last rollback_min_s
+                threshold = self._jump_threshold()
+                onset = self.fix_jumps.largest(float(z.t) - o.rollback_min_s, 0.5 * threshold)
+                if onset is not None and float(np.linalg.norm(onset[1])) > threshold:
+                    self.open_jump = onset[0]
+                    rec.reason += (f"; the fixes jumped {float(np.linalg.norm(onset[1])):.1f} m at "
+                                   f"{self.fix_jumps.time_of(onset[0]):.1f} s: recovery waits for that to be undone")
             return
         if not passes:
             if self.gated_since is None:

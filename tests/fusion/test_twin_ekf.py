@@ -322,14 +322,21 @@ def test_raw_fixes_hold_is_bounded() -> None:
 
 
 
-@pytest.mark.xfail(strict=True, reason="known: during a long hold the receiver-bias state's variance returns "
-                   "towards its stationary value and the receiver's own slow error can cancel part of the step, "
-                   "so the stepped fixes pass the gate and the hold recovers onto them inside the window (paper "
-                   "seeds 1001 and 1004 of the closed loop do the same, then hold from the step's end on)")
-def test_a_hold_does_not_recover_onto_the_stepped_fixes() -> None:
-    ts, _err, _fix_err, ekf = fly_fixes(seed=2)
-    inside = [r.t for r in ekf.records if r.decision == "recovered" and STEP[0] < r.t < STEP[1]]
-    assert not inside, f"recovered at {inside} s, inside the step window {STEP}"
+@pytest.mark.parametrize("seed", [2, 7])
+def test_a_hold_does_not_recover_onto_the_stepped_fixes(seed: int) -> None:
+    """During the step's long hold the receiver-bias state's variance returns towards its stationary value and the
+    receiver's own slow error can cancel part of the step (seed 2: the stepped fixes pass the gate from 341 s on).
+    The hold opened with a 10-m jump, so it waits for the jump back and recovers within 15 s of it; the ramp's
+    5-m end (seed 7: measured 7.4 m from one fix) is no such jump, and its hold ends as before."""
+    ts, _err, _fix_err, ekf = fly_fixes(seed=seed)
+    recovered = [r for r in ekf.records if r.decision == "recovered"]
+    assert not [r.t for r in recovered if STEP[0] < r.t < STEP[1]], [(r.t, r.reason) for r in recovered]
+    after_step = [r for r in recovered if r.t >= STEP[1]]
+    assert after_step and after_step[0].t - STEP[1] <= 15.0 and "the jump was undone at 350.0 s" in after_step[0].reason
+    alarms = [r for r in ekf.records if r.decision == "drift_alarm"]
+    assert "the fixes jumped" in next(r.reason for r in alarms if STEP[0] <= r.t < STEP[0] + 10.0)
+    assert not [r for r in alarms if RAMP[1] <= r.t < RAMP[1] + 10.0 and "jumped" in r.reason]
+    assert not [r for r in ekf.records if r.decision == "position_reset"]
 
 
 def test_raw_fixes_take_the_launch_pad_height() -> None:

@@ -1,0 +1,83 @@
+"""Level shifts in a GPS receiver's fixes against a filter's dead reckoning: a step fault's start and end.
+
+The track y_k = fix_k − (the filter's dead-reckoned change of its predicted fix since the first one),
+horizontal ENU [m], moves only with the receiver's own error: white noise, a slow error and any fault.
+A step fault's start or end is a level shift in it. A shift is measured as the median of `span` fixes
+from it on less the median of the `span` fixes before it, so one fix's white noise does not decide whether
+a 5-m change is a slow fault's end or a 10-m step's start. The twin EKF (`TwinEkf._position`) opens a hold
+that began with a large shift and lets it recover only once a later shift has undone it.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class FixJumps:
+    """The track of fix-minus-dead-reckoning values and the shifts in it (module docstring)."""
+
+    span: int = 3  #: fixes each side of a shift
+    keep: int = 1500  #: fixes kept (25 min at 1 Hz: longer than any hold)
+    #: (index, t [s], y [m, ENU horizontal]) per fix, index counting every fix added
+    track: deque[tuple[int, float, np.ndarray]] = field(default_factory=deque)
+
+    def __post_init__(self) -> None:
+        self.track = deque(self.track, maxlen=self.keep)
+        self.count = 0
+
+    def add(self, t: float, change: np.ndarray | None) -> int:
+        """Append a fix whose change since the previous one, less the dead reckoning's, is `change` [m] (None for
+        the first fix, or after a gap the dead reckoning did not bridge: the track starts again at 0)."""
+        y = np.zeros(2) if change is None or not self.track else self.track[-1][2] + np.asarray(change, dtype=float)
+        if change is None:
+            self.track.clear()
+        self.track.append((self.count, float(t), y))
+        self.count += 1
+        return self.count - 1
+
+    def _values(self, first: int, last: int) -> list[np.ndarray]:
+        return [y for i, _t, y in self.track if first <= i < last]
+
+    def shift(self, index: int) -> tuple[np.ndarray, int] | None:
+        """The level shift [m] at fix `index` (its first fix after the change) and how many fixes after it went
+        into it; None without a fix on both sides."""
+        before, after = self._values(index - self.span, index), self._values(index, index + self.span)
+        if not before or not after:
+            return None
+        return np.median(after, axis=0) - np.median(before, axis=0), len(after)
+
+    def time_of(self, index: int) -> float:
+        return next((t for i, t, _y in self.track if i == index), float("nan"))
+
+    def candidates(self, since_t: float, min_step_m: float, after_index: int = -1) -> list[int]:
+        """Fixes since `since_t` (and after `after_index`) that moved more than `min_step_m` from the one before."""
+        out, previous = [], None
+        for i, t, y in self.track:
+            moved = previous is not None and float(np.linalg.norm(y - previous)) > min_step_m
+            if moved and t >= since_t and i > after_index:
+                out.append(i)
+            previous = y
+        return out
+
+    def largest(self, since_t: float, min_step_m: float) -> tuple[int, np.ndarray] | None:
+        """The largest shift among the candidate fixes since `since_t`, or None."""
+        best = None
+        for i in self.candidates(since_t, min_step_m):
+            measured = self.shift(i)
+            if measured is not None and (best is None or np.linalg.norm(measured[0]) > np.linalg.norm(best[1])):
+                best = (i, measured[0])
+        return best
+
+    def undoing(self, opened: int, opening: np.ndarray, tolerance_m: float) -> int | None:
+        """The first fix after `opened` where a shift of more than `tolerance_m`, measured over a full `span`,
+        brings the track back to within `tolerance_m` of its level before the `opening` shift; None so far."""
+        for i in self.candidates(-np.inf, tolerance_m, after_index=opened + self.span - 1):
+            measured = self.shift(i)
+            if (measured is not None and measured[1] == self.span and np.linalg.norm(measured[0]) > tolerance_m
+                    and np.linalg.norm(opening + measured[0]) <= tolerance_m):
+                return i
+        return None

@@ -1,0 +1,56 @@
+"""FixJumps: level shifts in the fixes against the dead reckoning (a step fault's start and end)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from skytwin.fusion.fix_jumps import FixJumps
+
+
+def _track(offsets: list[float], seed: int = 0, sigma: float = 0.9) -> FixJumps:
+    """One fix a second whose east error is `offsets[k]` plus white noise: the changes the filter would see."""
+    rng = np.random.default_rng(seed)
+    jumps = FixJumps()
+    previous = None
+    for k, offset in enumerate(offsets):
+        y = np.array([offset, 0.0]) + sigma * rng.standard_normal(2)
+        jumps.add(float(k), None if previous is None else y - previous)
+        previous = y
+    return jumps
+
+
+def test_a_step_and_its_end_are_found_and_paired() -> None:
+    jumps = _track([0.0] * 40 + [10.0] * 30 + [0.0] * 10)
+    index, shift = jumps.largest(since_t=30.0, min_step_m=3.5)
+    assert index == 40 and jumps.time_of(index) == 40.0 and abs(shift[0] - 10.0) < 1.5 and abs(shift[1]) < 1.5
+    assert jumps.undoing(index, shift, tolerance_m=3.5) == 70
+
+
+def test_a_step_that_does_not_end_is_not_undone() -> None:
+    jumps = _track([0.0] * 40 + [10.0] * 40)
+    index, shift = jumps.largest(since_t=30.0, min_step_m=3.5)
+    assert jumps.undoing(index, shift, tolerance_m=3.5) is None
+    # a smaller shift back (5 of the 10 m) does not undo it either
+    partly = _track([0.0] * 40 + [10.0] * 30 + [5.0] * 10)
+    assert partly.undoing(*partly.largest(30.0, 3.5), tolerance_m=3.5) is None
+
+
+def test_white_noise_is_no_jump_and_a_median_beats_one_fix() -> None:
+    jumps = _track([0.0] * 300, seed=3)
+    best = jumps.largest(since_t=0.0, min_step_m=3.0)
+    assert best is None or np.linalg.norm(best[1]) < 3.0
+    # a 5-m shift whose first fix is 2.4 m too far: one fix says 7.4 m, the median of three about 5
+    track = FixJumps()
+    for k, east in enumerate([0.0, 0.0, 0.0, 7.4, 5.0, 5.0]):
+        track.add(float(k), None if k == 0 else np.array([east - prev, 0.0]))
+        prev = east
+    shift, after = track.shift(3)
+    assert after == 3 and shift[0] == 5.0
+
+
+def test_a_restart_clears_the_track() -> None:
+    jumps = FixJumps()
+    jumps.add(0.0, None)
+    jumps.add(1.0, np.array([1.0, 0.0]))
+    jumps.add(2.0, None)
+    assert len(jumps.track) == 1 and jumps.shift(2) is None
