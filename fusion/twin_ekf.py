@@ -155,6 +155,8 @@ class TwinEkf:
     """The filter of the module docstring. Feed it in time order: `step(measurement, twin)` per estimate."""
 
     options: TwinEkfOptions | None = field(default_factory=TwinEkfOptions)
+    #: keep every step's arguments in `inputs` (`skytwin.io.ekf_inputs`: a replay of the same filter)
+    record_inputs: bool = False
 
     def __post_init__(self) -> None:
         if self.options is None:
@@ -216,6 +218,7 @@ class TwinEkf:
         self.last_velocity_t = -np.inf  #: last time a velocity measurement was used [s]
         self.fault_since = np.inf
         self.gated_since: float | None = None
+        self.inputs: list[tuple] = []  #: (z, twin, t, velocity_body, baro) per step, with `record_inputs`
 
     def _snapshot(self) -> tuple:
         return (self.t, self.p.copy(), self.v.copy(), self.R, self.b.copy(), self.P.copy(), self.prev_twin,
@@ -391,6 +394,8 @@ class TwinEkf:
         depend on the VIO's yaw or origin, so it needs no VIO → ENU alignment); it is used when `z` has no
         world velocity. Model h = Rᵀ·v, H_v = R̂ᵀ, H_θ = R̂ᵀ·[v]×."""
         self._velocity_body = None if velocity_body is None else np.asarray(velocity_body, dtype=float)
+        if self.record_inputs:
+            self.inputs.append((z, twin, t, None if velocity_body is None else self._velocity_body.copy(), tuple(baro)))
         self._baro = tuple(baro) if self.options.baro else ()
         if self.t is None:
             if z is None:

@@ -1,4 +1,5 @@
-"""`skytwin twin serve`: the ground twin endpoint, answering each vehicle estimate with a prediction."""
+"""`skytwin twin serve`: the ground twin endpoint, answering each vehicle estimate with a prediction (and
+`skytwin twin replay`, `skytwin.app.cmd_twin_replay`)."""
 
 from __future__ import annotations
 
@@ -29,6 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--vehicle-system-id", type=int, default=1, help="the MAVLink system id of the vehicle to serve")
     add_link_arguments(s)
     s.set_defaults(func=run)
+    from skytwin.app.cmd_twin_replay import add_subparser
+
+    add_subparser(sub)
     return p
 
 

@@ -44,7 +44,7 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            "VIO + GPS pose graph with fix gating and drift detection", "tab:blue"),
     Method("gps_vo_imu_naive", (*_VISION, "gps0", "mag0"), "enu", ("cov.csv", "fixes.csv"),
            "VIO + GPS pose graph without fault rejection (the paper's multimodal baseline)", "tab:purple"),
-    Method("gps_vo_imu_twin", (*_VISION, "gps0", "mag0", "twin"), "enu", ("cov.csv", "decisions.csv"),
+    Method("gps_vo_imu_twin", (*_VISION, "gps0", "mag0", "twin"), "enu", ("cov.csv", "decisions.csv", "inputs.npz"),
            "twin EKF: the multi-sensor estimate fused with the twin's predictions", "tab:red"),
 )}
 #: the methods `skytwin fuse --mode` runs on a dataset (the twin EKF is `twin-fuse`)

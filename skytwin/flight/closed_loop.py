@@ -90,6 +90,9 @@ class FlightRecord:
     ekf_records: list = field(default_factory=list)  #: the twin EKF's `TwinEkfRecord`s, one per step
     sample_frames: list = field(default_factory=list)  #: a few recorded RGB-D frames, for the report
     wind_estimates: list = field(default_factory=list)  #: the wind filter's `WindEstimate`s, one per EKF output
+    #: the twin EKF's inputs per step and its options (JSON), for `skytwin twin replay`
+    ekf_inputs: list = field(default_factory=list)
+    ekf_options_json: str = "{}"
 
 
 MEASUREMENTS = ("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes")
@@ -244,7 +247,9 @@ class ClosedLoop:
         self.wind_estimates: list = []
         self.pad_height_m = takeoff_height_m()
         self.baseline = SetpointPredictor()
-        self.loop = TwinLoop({"twin": self.twin_process.twin, "setpoint": self.baseline}, TwinEkf(ekf_options))
+        self.ekf_options = ekf_options
+        self.loop = TwinLoop({"twin": self.twin_process.twin, "setpoint": self.baseline},
+                             TwinEkf(ekf_options, record_inputs=True))
         self.gyro = np.zeros(3)
         self.source = EstimateSource(lambda: self.gyro, max_age_s=2.0)
         self.driver = self.rig.driver(self.source)
@@ -378,7 +383,7 @@ class ClosedLoop:
                             arr["setpoint"], self.twin_estimates, online, self.rig.wind_mean_m_s,
                             self.rig.truth_params_differ, wall_s, self.armed_at_s, link,
                             list(self.loop.ekf.records), self.samples.frames if self.samples else [],
-                            self.wind_estimates)
+                            self.wind_estimates, self.loop.ekf.inputs, self.ekf_options.model_dump_json())
 
 
 def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,

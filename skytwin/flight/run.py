@@ -287,6 +287,7 @@ def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
     truth; the trajectory paths."""
     from skytwin.fusion.run import fixes_csv_text
     from skytwin.fusion.twin_ekf import records_csv_text
+    from skytwin.io.ekf_inputs import write_ekf_inputs
     from skytwin.io.trajectory import write_tum, write_tum_estimates
     from skytwin.io.truth import TruthReader
     from skytwin.io.wind_csv import write_wind_csv
@@ -301,6 +302,8 @@ def write_trajectories(folder: Path, fused: dict, flight) -> list[Path]:
             (folder / f"{name}.fixes.csv").write_text(fixes_csv_text(fused[name].fixes))
         if "decisions.csv" in entry.outputs:  # the twin EKF's NIS, CUSUM and fault flags, one row per step
             (folder / f"{name}.decisions.csv").write_text(records_csv_text(flight.ekf_records))
+        if "inputs.npz" in entry.outputs:  # what the twin EKF was given, for `skytwin twin replay`
+            write_ekf_inputs(folder / f"{name}.inputs.npz", flight.ekf_inputs, flight.ekf_options_json)
     write_wind_csv(folder / "wind.csv", flight.wind_estimates)
     calibration = flight.online.calibration
     if calibration is not None and calibration.enabled:  # the VIO's online calibration, as `skytwin vio` writes it

@@ -310,3 +310,31 @@ def test_the_summary_names_a_method_that_failed_in_flight() -> None:
     assert "gps_vo_imu_twin FAILED" not in text
     table = metrics_table(metrics)
     assert "gps_vo_imu (PARTIAL" in table and "FAILED in flight at t=237.56 s)" in table
+
+
+def test_twin_replay_reproduces_the_flight_and_takes_overrides(run_out, tmp_path) -> None:
+    """`skytwin twin replay` on the flight's recorded EKF inputs: with its own options, the same trajectory and
+    covariance byte for byte; with an override, a filter that really changed; bad overrides, one line, exit 2."""
+    out, _ = run_out
+    cli = [sys.executable, "-m", "skytwin.app.cli", "twin", "replay", str(out)]
+    same = subprocess.run([*cli, "--out", str(tmp_path / "same")], capture_output=True, text=True, timeout=240)
+    assert same.returncode == 0, same.stderr[-3000:]
+    for suffix in (".txt", ".cov.csv"):
+        name = f"gps_vo_imu_twin{suffix}"
+        assert (tmp_path / "same" / name).read_bytes() == (out / "trajectories" / name).read_bytes(), name
+    assert "| ATE [m] |" in same.stdout
+    changed = subprocess.run([*cli, "--out", str(tmp_path / "changed"), "--set", "q_attitude_sigma_rad=0.2",
+                              "--set", "baro_bias_sigma_m=1.0"], capture_output=True, text=True, timeout=240)
+    assert changed.returncode == 0, changed.stderr[-3000:]
+    assert (tmp_path / "changed" / "gps_vo_imu_twin.cov.csv").read_bytes() != \
+        (out / "trajectories" / "gps_vo_imu_twin.cov.csv").read_bytes()
+    replayed = json.loads((tmp_path / "changed" / "metrics.json").read_text())
+    assert replayed["replay"]["overrides"] == {"q_attitude_sigma_rad": 0.2, "baro_bias_sigma_m": 1.0}
+    for bad, needle in ((["--set", "gate_p=2"], "gate_p"), (["--set", "no_such_option=1"], "no_such_option"),
+                        (["--set", "gate_p"], "FIELD=VALUE")):
+        proc = subprocess.run([*cli, "--out", str(tmp_path / "bad"), *bad], capture_output=True, text=True,
+                              timeout=120)
+        assert proc.returncode == 2 and needle in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in proc.stderr and not (tmp_path / "bad").exists()
+    again = subprocess.run([*cli, "--out", str(tmp_path / "same")], capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and "already exists" in again.stderr
