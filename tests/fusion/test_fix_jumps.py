@@ -41,9 +41,9 @@ def test_white_noise_is_no_jump_and_a_median_beats_one_fix() -> None:
     assert best is None or np.linalg.norm(best[1]) < 3.0
     # a 5-m shift whose first fix is 2.4 m too far: one fix says 7.4 m, the median of three about 5
     track = FixJumps()
-    for k, east in enumerate([0.0, 0.0, 0.0, 7.4, 5.0, 5.0]):
-        track.add(float(k), None if k == 0 else np.array([east - prev, 0.0]))
-        prev = east
+    easts = [0.0, 0.0, 0.0, 7.4, 5.0, 5.0]
+    for k, east in enumerate(easts):
+        track.add(float(k), None if k == 0 else np.array([east - easts[k - 1], 0.0]))
     shift, after = track.shift(3)
     assert after == 3 and shift[0] == 5.0
 
