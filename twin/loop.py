@@ -1,9 +1,11 @@
 """One twin-EKF step per multi-sensor estimate, the same for every flight (closed loop, stand-in, replay).
 
 Per estimate z at time t, in the link's order:
-1. the estimate sent to the twin carries a NaN covariance (the vehicle's fault flag, as MAVLink marks an
-   unusable covariance) while the EKF holds a position fault, so a faulted fix never re-synchronises it;
-   the first unflagged one after a hold re-synchronises it, and the EKF's record of that step says so;
+1. the estimate sent to the twin: with `twin_resync: measurement` the multi-sensor estimate, carrying a NaN
+   covariance (the vehicle's fault flag, as MAVLink marks an unusable covariance) while the EKF holds a
+   position fault, so a faulted fix never re-synchronises it; the first unflagged one after a hold
+   re-synchronises it, and the EKF's record of that step says so. With `twin_resync: filter` the EKF's own
+   last output carried to t (never flagged: during a hold it is the dead reckoning, which no fault touched);
 2. every predictor predicts t from earlier inputs, then takes the sent estimate (`Predictor.exchange`);
 3. the EKF's process input is the twin's prediction, differenced from the state the twin was re-synced to
    (`twin_step`), and the EKF fuses it with the measured estimate.
@@ -44,6 +46,14 @@ def flagged(estimate: PoseEstimate, t: float | None = None) -> PoseEstimate:
                         np.full((6, 6), np.nan), estimate.velocity_world, status="twin_fault")
 
 
+def carried(estimate: PoseEstimate, t: float) -> PoseEstimate:
+    """`estimate` carried to `t` [s] at its own velocity (attitude and covariance as they were)."""
+    velocity = estimate.velocity_world
+    shift = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float) * (float(t) - estimate.t)
+    return PoseEstimate(float(t), np.asarray(estimate.position_world, dtype=float) + shift, estimate.quat_wxyz,
+                        estimate.covariance, velocity, status="ok")
+
+
 @dataclass
 class TwinLoopStep:
     """One step's result: the EKF output (None without an EKF) and every predictor's prediction."""
@@ -63,6 +73,9 @@ class TwinLoop:
         self.fault = False
         self.held = False  #: the estimate sent at the previous step was flagged
         self.previous: PoseEstimate | None = None
+        #: the filter's last output, which `twin_resync: filter` sends (carried to the step's time)
+        self.last_output: PoseEstimate | None = None
+        self.resync_to_filter = ekf is not None and getattr(ekf.options, "twin_resync", "measurement") == "filter"
 
     @property
     def twin(self) -> Predictor | None:
@@ -74,9 +87,13 @@ class TwinLoop:
         body-frame velocity [m/s, FLU] for the EKF's velocity update; `t` the step's time when `z` is an
         older estimate carried forward, which stamps the flagged one; `baro` the barometer samples since the
         previous step)."""
-        sent = flagged(z, t) if self.fault else z
+        filtered = self.resync_to_filter and self.last_output is not None
+        if filtered:  # the state the vehicle flies on, carried to t: never flagged
+            sent = carried(self.last_output, z.t if t is None else t)
+        else:
+            sent = flagged(z, t) if self.fault else z
         resync = self.held and not self.fault  # the first unflagged estimate after a hold re-syncs the twin
-        self.held = self.fault
+        self.held = self.fault and not filtered
         twin = self.twin
         base_before = twin.base if twin is not None else None
         predictions = {name: p.exchange(sent) for name, p in self.predictors.items()}
@@ -86,7 +103,7 @@ class TwinLoop:
         out = self.ekf.step(measured if measured is not None else z,
                             twin_step(prediction, base_before, self.previous), velocity_body=velocity_body,
                             baro=baro)
-        self.fault, self.previous = out.status == "position_fault", prediction
+        self.fault, self.previous, self.last_output = out.status == "position_fault", prediction, out
         if resync and self.ekf.records:
             record = self.ekf.records[-1]
             record.reason = "; ".join(r for r in (record.reason, "twin re-synced to the estimate") if r)
@@ -98,5 +115,5 @@ class TwinLoop:
         twin = self.twin
         prediction = twin.predict(t) if twin is not None and twin.predicts_unprompted else None
         out = self.ekf.step(None, twin_step(prediction, None, self.previous), t=t, baro=baro)
-        self.previous = prediction
+        self.previous, self.last_output = prediction, out
         return TwinLoopStep(out, {self.twin_name: prediction})
