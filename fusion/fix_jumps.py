@@ -72,6 +72,26 @@ class FixJumps:
                 best = (i, measured[0])
         return best
 
+    def returned(self, index: int, shift: np.ndarray, lookbacks_s: tuple[float, ...], since_t: float = -np.inf,
+                 within: float = 0.3) -> float | None:
+        """The first lookback L [s] for which the shift at `index` took the fixes back, along its own direction, to
+        within `within` × the shift of their level L before it (the end of a slow fault the filter had followed: a
+        ramp moves the track as far as it then jumps back); None when it did not (a step fault's start, or the
+        receiver's own slow error meanwhile). Levels from before `since_t` [s] are not looked at (an earlier
+        fault's)."""
+        t_index = self.time_of(index)
+        after = self._values(index, index + self.span)
+        size = float(np.linalg.norm(shift))
+        if not after or size == 0.0:
+            return None
+        direction, level = np.asarray(shift, dtype=float) / size, np.median(after, axis=0)
+        for lookback in lookbacks_s:
+            start = max(since_t, t_index - lookback - self.span)
+            then = [y for _i, t, y in self.track if start <= t < t_index - lookback]
+            if then and abs(float((level - np.median(then, axis=0)) @ direction)) < within * size:
+                return lookback
+        return None
+
     def undoing(self, opened: int, opening: np.ndarray, tolerance_m: float) -> int | None:
         """The first fix after `opened` where a shift of more than `tolerance_m`, measured over a full `span`,
         brings the track back to within `tolerance_m` of its level before the `opening` shift; None so far."""

@@ -50,11 +50,18 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
   start of the NIS window, and at least `rollback_min_s` back) and replays the steps since, with the
   same twin increments and velocity and attitude updates but without their position measurements.
   Outputs already given are not changed (the output is causal); only the current state is.
-- Jumps (raw fixes, `jump_sigma`): `FixJumps` follows each fix against the filter's dead reckoning. When the
-  last `rollback_min_s` before an alarm hold a level shift of more than `jump_sigma` × the receiver's slow-error
-  σ (a step fault's start; the end of a slow fault the filter had followed shifts less), the hold recovers
-  only after a later shift has brought the fixes back to within half that of their level before it. A long
-  hold's growing covariance would otherwise let the stepped fixes in. `max_hold_s` still ends such a hold.
+- Jumps (raw fixes, `jump_sigma`): `FixJumps` follows each fix against the filter's dead-reckoned position. At
+  an alarm the largest level shift of the last `rollback_min_s` (`_classify_onset`) is either
+  - the end of a slow fault the filter had followed: the fixes jumped back, along the shift, to within 0.3× of
+    it of their level 30–120 s before (`JUMP_LOOKBACKS_S`, never before the last hold's end). The hold then
+    ends on the fixes once `FixJumps.span` of them follow the jump (`position_reset`): the filter's state
+    carries the fault it followed, and its innovations would take long to look consistent again;
+  - or a step fault's start: more than `jump_sigma` × the receiver's slow-error σ and no such return. The
+    hold recovers only after a later shift has brought the fixes back to within half the threshold of their
+    level before it: a long hold's covariance grows until the stepped fixes pass the gate.
+  The receiver's own slow error can make a step's start look like a slow fault's end (it wandered as far
+  before the step); then the hold takes the stepped fixes, and the jump that undoes it, at the step's end,
+  ends the fault again at once. `max_hold_s` still ends any hold.
 Barometer (`baro` samples per step, `TwinEkfOptions.baro`): the mean ISA altitude of the samples since the
 last step is the height plus a bias, z = p_z − v_z·(t − t̄) + b_baro + white, on a χ²₁ gate of its own; the
 bias is a random walk (plus, with `baro_bias_sigma_m`, a first-order Markov share about its start value), a
@@ -86,6 +93,9 @@ from skytwin.core.measurements import BaroSample, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.fix_jumps import FixJumps
 from skytwin.fusion.gating import Cusum
+
+#: how far back [s] a jump's level is compared with, to tell a slow fault's end from a step's start (`FixJumps`)
+JUMP_LOOKBACKS_S = (30.0, 60.0, 90.0, 120.0)
 
 
 @dataclass(frozen=True)
@@ -178,12 +188,19 @@ class TwinEkf:
         self.hold_innovations: list[tuple[float, np.ndarray]] = []
         self.hold_diverging_since: float | None = None  #: since when [s] that innovation has moved too fast
         self.recover_gate = float(chi2.ppf(o.window_p, dof * o.recover_count))
-        #: raw fixes: the last fix's horizontal residual against p + b_gps once its step was done [m, ENU]
+        #: raw fixes: the last fix less the horizontal position once its step was done [m, ENU]
         self.fix_residual: np.ndarray | None = None
         self.fix_jumps = FixJumps()  #: the fixes against the dead reckoning, for their level shifts (`jump_sigma`)
         #: the fix index of the shift that opened the hold, which its recovery waits to see undone; None: no
         #: jump opened the hold, or it has been undone
         self.open_jump: int | None = None
+        self.open_threshold = 0.0  #: the jump threshold [m] when that hold began (eph moves; the onset does not)
+        #: the fix index of a slow fault's end that opened the hold (`_classify_onset`); None: not such a hold
+        self.slow_fault_end: int | None = None
+        self.hold_ended_t = -np.inf  #: when [s] the last hold ended (the fixes before it may carry that fault)
+        #: (fix index, shift [m]) of the last jump a hold took for a slow fault's end: if a later jump undoes it,
+        #: it was a step's start
+        self.taken_jump: tuple[int, np.ndarray] | None = None
         self.jump_note = ""  #: why the open jump no longer holds the recovery, for the recovery's reason
         self.t: float | None = None
         self.p = np.zeros(3)
@@ -420,7 +437,7 @@ class TwinEkf:
         if rec.decision == "drift_alarm" and self.options.rollback:
             self._rollback(rec)
         if self.gps_bias_state and z is not None and np.isfinite(np.asarray(z.position_world, dtype=float)).all():
-            self.fix_residual = np.asarray(z.position_world, dtype=float)[:2] - (self.p + self.bg)[:2]
+            self.fix_residual = np.asarray(z.position_world, dtype=float)[:2] - self.p[:2]
         return self.output(rec)
 
     def _rollback(self, rec: TwinEkfRecord) -> None:
@@ -613,13 +630,15 @@ class TwinEkf:
         """`jump_sigma` × the stationary horizontal σ [m] of the receiver's slow error at the last fix's eph."""
         return self.options.jump_sigma * float(np.mean(self._gps_bias_sigma()[:2]))
 
-    def _track_fix(self, t: float, nu_h: np.ndarray) -> int | None:
-        """Add this fix to `fix_jumps` (raw fixes with `jump_sigma` only): its innovation less the previous fix's
-        residual is the fix's change less the filter's own change of p + b_gps in between (the twin's
-        increments and the VIO's velocity). Returns its index."""
+    def _track_fix(self, t: float, fix_h: np.ndarray) -> int | None:
+        """Add this fix to `fix_jumps` (raw fixes with `jump_sigma` only): the fix less the predicted position, less
+        the same after the previous fix's step, is the fix's change less the filter's own change of position in
+        between (the twin's increments and the VIO's velocity; not the receiver-bias state, whose mean-reversion
+        is the filter's model, not the receiver's motion). Returns its index."""
         if not self.gps_bias_state or self.options.jump_sigma is None:
             return None
-        change = None if self.fix_residual is None else np.asarray(nu_h, dtype=float) - self.fix_residual
+        residual = np.asarray(fix_h, dtype=float) - self.p[:2]
+        change = None if self.fix_residual is None else residual - self.fix_residual
         return self.fix_jumps.add(t, change)
 
     def _review_open_jump(self, index: int | None) -> None:
@@ -627,7 +646,7 @@ class TwinEkf:
         Either clears `open_jump` and says why in `jump_note`."""
         if self.open_jump is None or index is None:
             return
-        threshold = self._jump_threshold()
+        threshold = self.open_threshold
         measured = self.fix_jumps.shift(self.open_jump)
         if measured is None or float(np.linalg.norm(measured[0])) <= threshold:
             self.open_jump = None
@@ -638,6 +657,34 @@ class TwinEkf:
             self.open_jump = None
             self.ok_run = min(self.ok_run, index - undo + 1)  # only what passed since the fixes jumped back counts
             self.jump_note = f"; the jump was undone at {self.fix_jumps.time_of(undo):.1f} s"
+
+    def _classify_onset(self, t: float, fix_index: int | None, rec: TwinEkfRecord) -> None:
+        """At an alarm on raw fixes: the largest shift of the last `rollback_min_s` (`FixJumps`), if any, is either
+        a step fault's start (more than the jump threshold, and the fixes did not come back to an earlier level:
+        `open_jump`, recovery waits for it to be undone) or a slow fault's end (the fixes jumped back to where
+        they were before the filter followed the fault: `slow_fault_end`, the hold ends on the fixes after it)."""
+        self.open_jump = self.slow_fault_end = None
+        if fix_index is None:
+            return
+        threshold = self._jump_threshold()
+        onset = self.fix_jumps.largest(t - self.options.rollback_min_s, 0.5 * threshold)
+        if onset is None:
+            return
+        size, at = float(np.linalg.norm(onset[1])), self.fix_jumps.time_of(onset[0])
+        returned = self.fix_jumps.returned(onset[0], onset[1], JUMP_LOOKBACKS_S, since_t=self.hold_ended_t)
+        taken = self.taken_jump
+        if taken is not None and onset[0] > taken[0] and np.linalg.norm(onset[1] + taken[1]) <= 0.5 * threshold:
+            # the jump a hold took for a slow fault's end is undone: it was a step's start, and this is its end
+            self.slow_fault_end, self.taken_jump = onset[0], None
+            rec.reason += (f"; the fixes jumped {size:.1f} m at {at:.1f} s undoing the jump at "
+                           f"{self.fix_jumps.time_of(taken[0]):.1f} s: that was a step fault, which ends here")
+        elif returned is not None:
+            self.slow_fault_end, self.taken_jump = onset[0], (onset[0], onset[1])
+            rec.reason += (f"; the fixes jumped {size:.1f} m at {at:.1f} s back to their level of {returned:g} s "
+                           "before: the end of a slow fault the filter had followed")
+        elif size > threshold:
+            self.open_jump, self.open_threshold = onset[0], threshold
+            rec.reason += f"; the fixes jumped {size:.1f} m at {at:.1f} s: recovery waits for that to be undone"
 
     def _position(self, z: PoseEstimate, rec: TwinEkfRecord) -> None:
         o = self.options
@@ -652,7 +699,7 @@ class TwinEkf:
         nis, S = self._innovation(nu, H, Rm)
         rec.nis_position = nis
         passes = nis <= self.position_gate
-        fix_index = self._track_fix(float(z.t), nu_all[:2])
+        fix_index = self._track_fix(float(z.t), np.asarray(z.position_world, dtype=float)[:2])
         self.cusum.update(np.clip(nu / np.sqrt(np.diag(S)), -o.cusum_clip, o.cusum_clip))
         self.cusum.pos = np.minimum(self.cusum.pos, o.cusum_cap)
         self.cusum.neg = np.minimum(self.cusum.neg, o.cusum_cap)
@@ -666,13 +713,18 @@ class TwinEkf:
             unaided = float(z.t) - max(self.fault_since, self.last_velocity_t)
             held = float(z.t) - self.fault_since
             rate = self._hold_innovation_rate(float(z.t), nu_all[:2])
+            ended = self.slow_fault_end is not None and (self.fix_jumps.shift(self.slow_fault_end) or (0, 0))[1] \
+                == self.fix_jumps.span
             why = (f"held {held:.1f} s > max_hold_s" if o.max_hold_s is not None and held > o.max_hold_s else
+                   f"the fault ended at {self.fix_jumps.time_of(self.slow_fault_end):.1f} s (the fixes jumped back; "
+                   f"{self.fix_jumps.span} fixes since)" if ended else
                    f"no velocity aid for {unaided:.1f} s in a fault" if unaided > o.max_fault_unaided_s else
                    f"the innovation moved faster than {o.hold_divergence_m_s:g} m/s for "
                    f"{o.hold_divergence_window_s:g} s (now {rate:.1f} m/s): the estimate (not the receiver) is "
                    "running away" if self._hold_diverged(float(z.t), rate) else None)
             if why is not None:
-                self.fault, self.open_jump, self.jump_note = False, None, ""
+                self.fault, self.open_jump, self.slow_fault_end, self.jump_note = False, None, None, ""
+                self.hold_ended_t = float(z.t)
                 self.nis_window.clear()
                 self.cusum.reset()
                 self._reset_position(z, R_all)
@@ -692,7 +744,7 @@ class TwinEkf:
             self._review_open_jump(fix_index)
             if (self.open_jump is None and self.ok_run >= o.recover_count
                     and (self.cusum.level < o.recover_level or window_ok)):
-                self.fault = False
+                self.fault, self.hold_ended_t = False, float(z.t)
                 self.nis_window.clear()
                 self.cusum.reset()
                 rec.decision = "recovered"
@@ -714,14 +766,7 @@ class TwinEkf:
             rec.decision = "drift_alarm"
             rec.reason = (f"CUSUM {self.cusum.level:.1f} > {o.cusum_h:g}" if cusum_alarm else
                           f"window NIS {rec.window_nis:.0f} > {self.window_gate:.0f}")
-            self.open_jump = None
-            if fix_index is not None:  # the fault's start: the largest shift of the last rollback_min_s
-                threshold = self._jump_threshold()
-                onset = self.fix_jumps.largest(float(z.t) - o.rollback_min_s, 0.5 * threshold)
-                if onset is not None and float(np.linalg.norm(onset[1])) > threshold:
-                    self.open_jump = onset[0]
-                    rec.reason += (f"; the fixes jumped {float(np.linalg.norm(onset[1])):.1f} m at "
-                                   f"{self.fix_jumps.time_of(onset[0]):.1f} s: recovery waits for that to be undone")
+            self._classify_onset(float(z.t), fix_index, rec)
             return
         if not passes:
             if self.gated_since is None:

@@ -82,11 +82,11 @@ class TwinEkfOptions(StrictModel):
     #: receiver fault drifts at flying speed, so it is the estimate that is running away; None = no such test
     hold_divergence_m_s: float | None = Field(2.0, gt=0.0)
     hold_divergence_window_s: float = Field(5.0, gt=0.0)
-    #: raw fixes: a fix whose horizontal change since the previous fix, less the filter's own dead-reckoned
-    #: change of p + b_gps, exceeds this × the stationary σ of the receiver's slow error (the slow share of its
-    #: eph) is a jump: a step fault's start or end. A smaller one may be the end of a slow fault the filter had
-    #: followed, as far as it would have followed the receiver's own slow error. A hold that began with a jump
-    #: recovers only once later jumps have undone it (`TwinEkf._position`); `max_hold_s` still ends it. None: off
+    #: raw fixes: a level shift in the fixes against the filter's dead-reckoned position larger than this × the
+    #: stationary σ of the receiver's slow error (the slow share of its eph), which does not take the fixes
+    #: back to an earlier level, is a step fault's start: its hold recovers only once a later shift has undone
+    #: it. A shift back to an earlier level is a slow fault's end, and its hold ends on the fixes after it
+    #: (`TwinEkf._classify_onset`). None: neither (the ordinary recovery test alone)
     jump_sigma: float | None = Field(4.0, gt=0.0)
     # the barometer (`TwinEkf.step(baro=...)`): its ISA altitude is the height's reference between GPS fixes, as
     # PX4 EKF2 uses it by default. Its bias state is zeroed at the first sample (where the filter then stands:

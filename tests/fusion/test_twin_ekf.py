@@ -280,7 +280,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
 
 @pytest.fixture(scope="module")
 def fixes_run():
-    return fly_fixes(seed=4)
+    return fly_fixes(seed=0)
 
 
 def test_raw_fixes_carry_a_receiver_bias_state(fixes_run) -> None:
@@ -316,7 +316,7 @@ def test_raw_fixes_fault_free_no_long_hold() -> None:
 
 def test_raw_fixes_hold_is_bounded() -> None:
     """A step that never ends is held `max_hold_s` at most, then taken (the lifecycle always ends)."""
-    ts, _err, _fix_err, ekf = fly_fixes(seed=4, step_end=1e9, max_hold_s=60.0)
+    ts, _err, _fix_err, ekf = fly_fixes(seed=0, step_end=1e9, max_hold_s=60.0)
     resets = [r for r in ekf.records if r.decision == "position_reset" and r.t > STEP[0]]
     assert resets and resets[0].t - STEP[0] <= 60.0 + 5.0 and "max_hold_s" in resets[0].reason
 
@@ -326,17 +326,40 @@ def test_raw_fixes_hold_is_bounded() -> None:
 def test_a_hold_does_not_recover_onto_the_stepped_fixes(seed: int) -> None:
     """During the step's long hold the receiver-bias state's variance returns towards its stationary value and the
     receiver's own slow error can cancel part of the step (seed 2: the stepped fixes pass the gate from 341 s on).
-    The hold opened with a 10-m jump, so it waits for the jump back and recovers within 15 s of it; the ramp's
-    5-m end (seed 7: measured 7.4 m from one fix) is no such jump, and its hold ends as before."""
+    The hold opened with a 10-m jump, so it waits for the jump back and recovers within 15 s of it."""
     ts, _err, _fix_err, ekf = fly_fixes(seed=seed)
     recovered = [r for r in ekf.records if r.decision == "recovered"]
     assert not [r.t for r in recovered if STEP[0] < r.t < STEP[1]], [(r.t, r.reason) for r in recovered]
     after_step = [r for r in recovered if r.t >= STEP[1]]
     assert after_step and after_step[0].t - STEP[1] <= 15.0 and "the jump was undone at 350.0 s" in after_step[0].reason
     alarms = [r for r in ekf.records if r.decision == "drift_alarm"]
-    assert "the fixes jumped" in next(r.reason for r in alarms if STEP[0] <= r.t < STEP[0] + 10.0)
-    assert not [r for r in alarms if RAMP[1] <= r.t < RAMP[1] + 10.0 and "jumped" in r.reason]
-    assert not [r for r in ekf.records if r.decision == "position_reset"]
+    assert "recovery waits for that to be undone" in next(r.reason for r in alarms if STEP[0] <= r.t < STEP[0] + 10.0)
+    assert not [r for r in ekf.records if r.decision == "position_reset" and STEP[0] <= r.t < STEP[1]]
+
+
+def test_a_slow_faults_end_is_taken_at_once() -> None:
+    """Seed 7: the filter followed the 5-m ramp, whose end (measured 7.4 m from one fix) alarms. The fixes jumped
+    back to where they were before the ramp, so the hold ends on them within a few fixes instead of waiting for
+    its innovations to look consistent."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=7)
+    alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and RAMP[1] <= r.t < RAMP[1] + 10.0)
+    assert "the end of a slow fault the filter had followed" in alarm.reason
+    reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
+    assert reset.t - RAMP[1] <= 6.0 and "the fault ended at 150.0 s" in reset.reason
+    assert err[window(ts, (RAMP[1] + 10.0, STEP[0]))].max() < 5.0
+
+
+def test_a_step_taken_for_a_slow_faults_end_ends_with_its_jump_back() -> None:
+    """Seed 4: the receiver's own slow error wandered 7 m in the 90 s before the step, so the step's start looked
+    like the end of a slow fault and the hold took the stepped fixes (the residual risk of telling the two apart).
+    When the fixes jump back at the step's end, that undoes the jump taken: the hold ends on the fixes again at
+    once, so the step's error does not outlast the step."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=4)
+    alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and r.t >= STEP[1])
+    assert "that was a step fault" in alarm.reason
+    reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
+    assert reset.t - STEP[1] <= 6.0
+    assert err[window(ts, (STEP[1] + 10.0, 400.0))].max() < 5.0
 
 
 def test_raw_fixes_take_the_launch_pad_height() -> None:
@@ -355,8 +378,8 @@ def test_a_hold_ends_when_the_estimate_runs_away() -> None:
     at flying speed, which no receiver fault does, and the hold ends with the position from the fixes within
     about two test windows (the VIO staying wrong, it runs away again and is reset again: only the VIO's own
     failure flag stops that); the paper's own faults (a 0.05 m/s ramp, a 10 m step on and off) never trip it."""
-    ts, err, _fix_err, ekf = fly_fixes(seed=4, duration=330.0, velocity_error=(280.0, 330.0, (0.0, 4.0, 0.0)))
-    resets = [r for r in ekf.records if r.decision == "position_reset"]
+    ts, err, _fix_err, ekf = fly_fixes(seed=0, duration=330.0, velocity_error=(280.0, 330.0, (0.0, 4.0, 0.0)))
+    resets = [r for r in ekf.records if r.decision == "position_reset" and r.t > STEP[0]]  # not the ramp's end
     assert resets and "running away" in resets[0].reason and 285.0 < resets[0].t < 295.0, \
         [(r.t, r.reason) for r in resets]
     after = err[np.searchsorted(ts, resets[0].t)]
@@ -384,7 +407,7 @@ def test_raw_fixes_keep_the_height_through_a_horizontal_hold() -> None:
     # the fix's predicted height (position + receiver bias) moved toward the fix's, 2 m up
     assert (ekf.p + ekf.bg)[2] - predicted0[2] > 0.5
     assert abs(ekf.p[0] - p0[0]) < 0.05  # the held east did not follow the 5-m jump
-    ts, _err, _fix_err, flight = fly_fixes(seed=4, vertical_velocity_bias=0.05)
+    ts, _err, _fix_err, flight = fly_fixes(seed=0, vertical_velocity_bias=0.05)
     assert np.array([r.fault for r in flight.records]).sum() * 0.1 > 30.0  # the holds happened
     height = np.abs(np.array(flight.height_errors))
     assert height.max() < 12.0  # 18 m with the height dropped during holds
