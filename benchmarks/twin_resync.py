@@ -1,0 +1,132 @@
+"""What the twin is re-synchronised to, offline: the multi-sensor estimate (as flown) or the twin EKF's own output.
+
+For each `skytwin run` folder (a study's cells: STUDY/cells/*/seed_*/run), the MuJoCo twin (nominal, still
+air) and the twin EKF run again side by side over the flight's recorded streams: the dataset's `imu0` and
+`setpoint0` for the twin, `trajectories/gps_vo_imu_twin.inputs.npz` for the EKF's measurements, body velocity
+and barometer samples. Only what the twin is sent changes:
+
+- `measurement`: the robust graph's estimate (`gps_vo_imu`), as the flight sends it. The flight sends the
+  graph's estimate carried to each step; offline it is rebuilt from `gps_vo_imu.txt` (the last pose at or
+  before the step, carried at the pose's finite-difference velocity), so this row is close to the flight's,
+  not equal to it;
+- `filter`: the EKF's own last output carried to the step (`TwinEkfOptions.twin_resync: filter`);
+- `filter+`: the same, with `--set` overrides (default: the attitude process noise the twin's increments
+  need, `q_attitude_sigma_rad: 0.25`, and the barometer bias's Markov share, `baro_bias_sigma_m: 1.0`).
+
+Scored with skytwin's own evaluation against the run's truth, with each step's velocity NIS (3 dof) gate
+failure share. The vehicle flew on the flight's own EKF, so this is the filter on the same inputs, not the
+closed loop with the change.
+
+    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from skytwin.core.measurements import ImuSample, PoseEstimate
+from skytwin.core.twin_ekf_options import TwinEkfOptions
+from skytwin.eval.evaluate import evaluate
+from skytwin.fusion.twin_ekf import TwinEkf, records_csv_text
+from skytwin.io.ekf_inputs import read_ekf_inputs
+from skytwin.io.euroc import EurocReader
+from skytwin.io.trajectory import read_estimates, write_tum_estimates
+from skytwin.twin.loop import TwinLoop
+from skytwin.twin.predictor import MujocoTwinPredictor
+from skytwin.twin_link.vehicle import merge_streams
+
+DEFAULT_PLUS = {"q_attitude_sigma_rad": 0.25, "baro_bias_sigma_m": 1.0}
+GATE3 = 16.27  # χ²₃ at 0.999, the EKF's velocity gate
+
+
+def graph_estimates(run: Path):
+    """The robust graph's estimate at any t [s] from its trajectory file (last pose ≤ t, carried)."""
+    poses = read_estimates(str(run / "trajectories" / "gps_vo_imu.txt"))
+    t = np.array([p.t for p in poses])
+    velocity = np.gradient(np.array([p.position_world for p in poses]), t, axis=0)
+
+    def at(time: float) -> PoseEstimate | None:
+        i = int(np.searchsorted(t, time, side="right")) - 1
+        if i < 0:
+            return None
+        p = poses[i]
+        return PoseEstimate(time, p.position_world + velocity[i] * (time - p.t), p.quat_wxyz, p.covariance,
+                            velocity[i], status="ok")
+
+    return at
+
+
+def replay(run: Path, options: TwinEkfOptions) -> tuple[list[PoseEstimate], list]:
+    """The twin and the EKF over the run's recorded streams; the EKF's outputs and records."""
+    steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
+    reader = EurocReader(run / "dataset")
+    graph = graph_estimates(run)
+    marks = [PoseEstimate(s[0].t if s[0] is not None else s[2], np.zeros(3), np.array([1.0, 0, 0, 0]))
+             for s in steps]
+    twin = MujocoTwinPredictor()
+    loop = TwinLoop({"twin": twin}, TwinEkf(options))
+    outputs, k = [], 0
+    for item in merge_streams(reader.imu(), reader.setpoints(), marks):
+        if isinstance(item, ImuSample):
+            twin.update_imu(item)
+        elif isinstance(item, PoseEstimate):
+            measured, _twin, _t, velocity_body, baro = steps[k]
+            k += 1
+            sent = graph(item.t)
+            if measured is None or sent is None:
+                outputs.append(loop.coast(item.t, baro).output)
+            else:
+                outputs.append(loop.step(sent, measured=measured, velocity_body=velocity_body, baro=baro).output)
+        else:
+            twin.update_setpoint(item)
+    return outputs, loop.ekf.records
+
+
+def score(run: Path, outputs, records) -> dict:
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "gps_vo_imu_twin.txt"
+        write_tum_estimates(path, outputs)
+        path.with_name("gps_vo_imu_twin.decisions.csv").write_text(records_csv_text(records))
+        metrics = evaluate(run / "dataset", [path])[0]["methods"]["gps_vo_imu_twin"]
+    nis = np.array([r.nis_velocity for r in records if r.t > 5.0])
+    nis = nis[np.isfinite(nis)]
+    metrics["velocity_gate_failures"] = float(np.mean(nis > GATE3)) if nis.size else float("nan")
+    return metrics
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("path", type=Path, help="a `skytwin run` folder or a `skytwin study` folder")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
+                        help="the `filter+` overrides (default: q_attitude_sigma_rad=0.25, baro_bias_sigma_m=1.0)")
+    args = parser.parse_args()
+    import yaml
+
+    plus = {k: yaml.safe_load(v) for k, _, v in (o.partition("=") for o in args.overrides)} or DEFAULT_PLUS
+    runs = [args.path] if (args.path / "trajectories").is_dir() else sorted(args.path.glob("cells/*/seed_*/run"))
+    runs = [r for r in runs if (r / "trajectories" / "gps_vo_imu_twin.inputs.npz").is_file()]
+    if not runs:
+        print(f"{args.path}: no run with trajectories/gps_vo_imu_twin.inputs.npz", file=sys.stderr)
+        return 2
+    print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) "
+          "| velocity gate failures |")
+    print("|---|---|---|---|---|---|---|")
+    for run in runs:
+        _steps, recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
+        name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
+        for label, extra in (("measurement", {"twin_resync": "measurement"}), ("filter", {"twin_resync": "filter"}),
+                             ("filter+", {"twin_resync": "filter", **plus})):
+            m = score(run, *replay(run, TwinEkfOptions.model_validate({**recorded, **extra})))
+            print(f"| {name} | {label} | {m['ate_m']:.2f} | {m['outside_faults_rmse_m']:.2f} | "
+                  f"{m['fault_windows']['max_m']:.2f} | {m['nees_mean']:.1f} | {m['velocity_gate_failures']:.2f} |",
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
