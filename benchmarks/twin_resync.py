@@ -93,6 +93,11 @@ def score(run: Path, outputs, records) -> dict:
         write_tum_estimates(path, outputs)
         path.with_name("gps_vo_imu_twin.decisions.csv").write_text(records_csv_text(records))
         metrics = evaluate(run / "dataset", [path])[0]["methods"]["gps_vo_imu_twin"]
+    truth = np.loadtxt(run / "trajectories" / "groundtruth.txt")
+    airborne = [o for o in outputs if o.t > 5.0]
+    height_error = np.array([o.position_world[2] for o in airborne]) - np.interp([o.t for o in airborne],
+                                                                                  truth[:, 0], truth[:, 3])
+    metrics["height_nees"] = float(np.mean(height_error ** 2 / np.array([o.covariance[2, 2] for o in airborne])))
     nis = np.array([r.nis_velocity for r in records if r.t > 5.0])
     nis = nis[np.isfinite(nis)]
     metrics["velocity_gate_failures"] = float(np.mean(nis > GATE3)) if nis.size else float("nan")
@@ -113,9 +118,9 @@ def main() -> int:
     if not runs:
         print(f"{args.path}: no run with trajectories/gps_vo_imu_twin.inputs.npz", file=sys.stderr)
         return 2
-    print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) "
+    print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) | height NEES "
           "| velocity gate failures |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for run in runs:
         _steps, recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
         name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
@@ -123,7 +128,8 @@ def main() -> int:
                              ("filter+", {"twin_resync": "filter", **plus})):
             m = score(run, *replay(run, TwinEkfOptions.model_validate({**recorded, **extra})))
             print(f"| {name} | {label} | {m['ate_m']:.2f} | {m['outside_faults_rmse_m']:.2f} | "
-                  f"{m['fault_windows']['max_m']:.2f} | {m['nees_mean']:.1f} | {m['velocity_gate_failures']:.2f} |",
+                  f"{m['fault_windows']['max_m']:.2f} | {m['nees_mean']:.1f} | {m['height_nees']:.1f} | "
+                  f"{m['velocity_gate_failures']:.2f} |",
                   flush=True)
     return 0
 
