@@ -17,10 +17,11 @@ class TwinEkfOptions(StrictModel):
     measurement: Literal["gps_vo_imu_naive", "gps_vo_imu", "gps_fixes"] = "gps_vo_imu_naive"
     #: the state the twin is re-synchronised to at each step (`skytwin.twin.loop.TwinLoop`): `measurement`, the
     #: multi-sensor estimate (the paper's; flagged while the filter holds a fault), or `filter`, this filter's own
-    #: last output carried to the step's time, the state the vehicle flies on. The twin's increments are the
-    #: filter's process model, which an EKF evaluates at its own estimate: re-synchronised to another estimator's
-    #: state (the robust graph's height runs metres from the barometer-aided one), the twin's controller answers
-    #: errors the vehicle's does not see, and its increments disagree with the VIO's velocity
+    #: last output carried to the step's time, the state the vehicle flies on. Re-synchronised to the robust
+    #: graph, whose height runs metres from the barometer-aided one, the twin's controller answers errors the
+    #: vehicle's does not see and a quarter of the velocity updates fail their gate; `filter` removes that and
+    #: makes the covariance consistent, but offline on `paper` flights it was less accurate (BENCHMARKS.md,
+    #: "Jumps in the fixes, and what the twin is re-synchronised to"), so it is not the default
     twin_resync: Literal["measurement", "filter"] = "measurement"
     # Q, eq. 19: q = σ²(1 − exp(−2βT)) per axis
     q_position_sigma_m: float = Field(0.02, gt=0.0)
