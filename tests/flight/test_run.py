@@ -265,7 +265,9 @@ def test_ctrl_c_mid_run_leaves_an_incomplete_marker(tmp_path) -> None:
     proc.send_signal(signal.SIGINT)
     t_int = time.monotonic()
     _, stderr = proc.communicate(timeout=120)
-    assert time.monotonic() - t_int < 20.0  # stops promptly
+    # stops, well before the 120-s wait above: usually in 2-4 s, but an interrupt that lands inside a native call
+    # is seen only when it returns, and one such run took 22 s on a quiet machine (a bound on a hang, not a speed)
+    assert time.monotonic() - t_int < 60.0
     # 130; or, when the interrupt landed inside some native extension's call during the set-up (about 3 s in,
     # intermittently), CPython ends the process by SIGINT once the clean-up has run: a shell reports 130 either way
     assert proc.returncode in (130, -signal.SIGINT), stderr[-2000:]
