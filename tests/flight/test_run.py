@@ -256,8 +256,10 @@ def test_ctrl_c_mid_run_leaves_an_incomplete_marker(tmp_path) -> None:
     import time
 
     out = tmp_path / "o"
+    # as from a terminal: a runner started in the background of a non-interactive shell passes SIGINT on ignored
     proc = subprocess.Popen([sys.executable, "-m", "skytwin.app.cli", "run", "--duration", "12", "--out", str(out),
-                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not (tmp_path / "o.partial").exists() and time.monotonic() < deadline:
         time.sleep(0.1)
