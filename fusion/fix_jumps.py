@@ -1,12 +1,12 @@
 """Level shifts in a GPS receiver's fixes against a filter's dead reckoning: a step fault's start and end.
 
-The track y_k = fix_k − (the filter's dead-reckoned change of its predicted fix since the first one),
+The track y_k = fix_k − (the filter's dead-reckoned horizontal position), summed from fix-to-fix changes,
 horizontal ENU [m], moves only with the receiver's own error: white noise, a slow error and any fault.
-A step fault's start or end is a level shift in it. A shift is measured as the median of `span` fixes
-from it on less the median of the `span` fixes before it, so one fix's white noise does not decide whether
-a 5-m change is a slow fault's end or a 10-m step's start. The twin EKF (`TwinEkf._position`) opens a hold
-that began with a large shift and lets it recover only once a later shift has undone it.
-"""
+A step fault's start or end, and a slow fault's end, are level shifts in it. A shift is measured as the
+median of `span` fixes from it on less the median of the `span` fixes before it, so one fix's white noise
+does not decide it. The twin EKF (`TwinEkf._classify_onset`) reads an alarm's largest shift as a step's start
+(its hold waits for a later shift to undo it) or, when it takes the fixes back to an earlier level, as a
+slow fault's end (its hold ends on the fixes after it)."""
 
 from __future__ import annotations
 
@@ -30,8 +30,8 @@ class FixJumps:
         self.count = 0
 
     def add(self, t: float, change: np.ndarray | None) -> int:
-        """Append a fix whose change since the previous one, less the dead reckoning's, is `change` [m] (None for
-        the first fix, or after a gap the dead reckoning did not bridge: the track starts again at 0)."""
+        """Append a fix whose change since the previous one, less the dead reckoning's, is `change` [m] (None: the
+        track starts again at 0)."""
         y = np.zeros(2) if change is None or not self.track else self.track[-1][2] + np.asarray(change, dtype=float)
         if change is None:
             self.track.clear()
