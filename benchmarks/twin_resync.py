@@ -11,7 +11,11 @@ and barometer samples. Only what the twin is sent changes:
   not equal to it;
 - `filter`: the EKF's own last output carried to the step (`TwinEkfOptions.twin_resync: filter`);
 - `filter+`: the same, with `--set` overrides (default: the attitude process noise the twin's increments
-  need, `q_attitude_sigma_rad: 0.25`, and the barometer bias's Markov share, `baro_bias_sigma_m: 1.0`).
+  need, `q_attitude_sigma_rad: 0.25`, and the barometer bias's Markov share, `baro_bias_sigma_m: 1.0`);
+- `height`, `height+`: the graph's estimate at the EKF's own height and vertical velocity
+  (`twin_resync: measurement_filter_height`), without and with the overrides.
+
+`--modes` picks the rows (default: all five).
 
 Scored with skytwin's own evaluation against the run's truth, with each step's velocity NIS (3 dof) gate
 failure share. The vehicle flew on the flight's own EKF, so this is the filter on the same inputs, not the
@@ -41,6 +45,9 @@ from skytwin.twin.predictor import MujocoTwinPredictor
 from skytwin.twin_link.vehicle import merge_streams
 
 DEFAULT_PLUS = {"q_attitude_sigma_rad": 0.25, "baro_bias_sigma_m": 1.0}
+#: row label → `twin_resync`; a trailing `+` on a label adds the overrides
+MODES = {"measurement": "measurement", "filter": "filter", "height": "measurement_filter_height"}
+ROWS = ("measurement", "filter", "filter+", "height", "height+")
 GATE3 = 16.27  # χ²₃ at 0.999, the EKF's velocity gate
 
 
@@ -109,6 +116,7 @@ def main() -> int:
     parser.add_argument("path", type=Path, help="a `skytwin run` folder or a `skytwin study` folder")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                         help="the `filter+` overrides (default: q_attitude_sigma_rad=0.25, baro_bias_sigma_m=1.0)")
+    parser.add_argument("--modes", default=",".join(ROWS), help=f"rows to run (default: {','.join(ROWS)})")
     args = parser.parse_args()
     import yaml
 
@@ -124,8 +132,8 @@ def main() -> int:
     for run in runs:
         _steps, recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
         name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
-        for label, extra in (("measurement", {"twin_resync": "measurement"}), ("filter", {"twin_resync": "filter"}),
-                             ("filter+", {"twin_resync": "filter", **plus})):
+        for label in args.modes.split(","):
+            extra = {"twin_resync": MODES[label.rstrip("+")], **(plus if label.endswith("+") else {})}
             m = score(run, *replay(run, TwinEkfOptions.model_validate({**recorded, **extra})))
             print(f"| {name} | {label} | {m['ate_m']:.2f} | {m['outside_faults_rmse_m']:.2f} | "
                   f"{m['fault_windows']['max_m']:.2f} | {m['nees_mean']:.1f} | {m['height_nees']:.1f} | "

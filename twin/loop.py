@@ -5,7 +5,9 @@ Per estimate z at time t, in the link's order:
    covariance (the vehicle's fault flag, as MAVLink marks an unusable covariance) while the EKF holds a
    position fault, so a faulted fix never re-synchronises it; the first unflagged one after a hold
    re-synchronises it, and the EKF's record of that step says so. With `twin_resync: filter` the EKF's own
-   last output carried to t (never flagged: during a hold it is the dead reckoning, which no fault touched);
+   last output carried to t (never flagged: during a hold it is the dead reckoning, which no fault touched).
+   With `twin_resync: measurement_filter_height` the multi-sensor estimate as with `measurement`, but at the
+   filter's carried height and vertical velocity (`with_height_of`);
 2. every predictor predicts t from earlier inputs, then takes the sent estimate (`Predictor.exchange`);
 3. the EKF's process input is the twin's prediction, differenced from the state the twin was re-synced to
    (`twin_step`), and the EKF fuses it with the measured estimate.
@@ -54,6 +56,18 @@ def carried(estimate: PoseEstimate, t: float) -> PoseEstimate:
                         estimate.covariance, velocity, status="ok")
 
 
+def with_height_of(estimate: PoseEstimate, source: PoseEstimate) -> PoseEstimate:
+    """`estimate` with the height [m, ENU up] and vertical velocity of `source` (same time; else as it was)."""
+    position = np.array(estimate.position_world, dtype=float)
+    position[2] = float(source.position_world[2])
+    velocity = estimate.velocity_world
+    if velocity is not None and source.velocity_world is not None:
+        velocity = np.array(velocity, dtype=float)
+        velocity[2] = float(source.velocity_world[2])
+    return PoseEstimate(estimate.t, position, estimate.quat_wxyz, estimate.covariance, velocity,
+                        status=estimate.status)
+
+
 @dataclass
 class TwinLoopStep:
     """One step's result: the EKF output (None without an EKF) and every predictor's prediction."""
@@ -75,7 +89,9 @@ class TwinLoop:
         self.previous: PoseEstimate | None = None
         #: the filter's last output, which `twin_resync: filter` sends (carried to the step's time)
         self.last_output: PoseEstimate | None = None
-        self.resync_to_filter = ekf is not None and getattr(ekf.options, "twin_resync", "measurement") == "filter"
+        resync = getattr(ekf.options, "twin_resync", "measurement") if ekf is not None else "measurement"
+        self.resync_to_filter = resync == "filter"
+        self.height_from_filter = resync == "measurement_filter_height"
 
     @property
     def twin(self) -> Predictor | None:
@@ -92,6 +108,8 @@ class TwinLoop:
             sent = carried(self.last_output, z.t if t is None else t)
         else:
             sent = flagged(z, t) if self.fault else z
+            if self.height_from_filter and self.last_output is not None and not self.fault:
+                sent = with_height_of(sent, carried(self.last_output, sent.t))
         resync = self.held and not self.fault  # the first unflagged estimate after a hold re-syncs the twin
         self.held = self.fault and not filtered
         twin = self.twin

@@ -22,7 +22,10 @@ class TwinEkfOptions(StrictModel):
     #: vehicle's does not see and a quarter of the velocity updates fail their gate; `filter` removes that and
     #: makes the covariance consistent, but offline on `paper` flights it was less accurate (BENCHMARKS.md,
     #: "Jumps in the fixes, and what the twin is re-synchronised to"), so it is not the default
-    twin_resync: Literal["measurement", "filter"] = "measurement"
+    #: `measurement_filter_height`: the multi-sensor estimate (flagged in a hold, as `measurement`) with its height
+    #: and vertical velocity replaced by this filter's carried output: the graph's horizontal state, which the
+    #: faults are about, and the barometer-aided height the vehicle flies on
+    twin_resync: Literal["measurement", "filter", "measurement_filter_height"] = "measurement"
     # Q, eq. 19: q = σ²(1 − exp(−2βT)) per axis
     q_position_sigma_m: float = Field(0.02, gt=0.0)
     q_position_beta_hz: float = Field(0.1, gt=0.0)
