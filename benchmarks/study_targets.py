@@ -8,7 +8,11 @@ closed-loop flight per seed, and per scenario label gives, over the seeds:
 - the fault lifecycle: how long after each window the fixes are used again (`lifecycle.accepted_after_max_s`),
   the longest hold, the alarms per flight, flights that never used the fixes again;
 - consistency: mean position NEES (3 dof) per method;
-- predictions (`prediction`): twin / setpoint and twin / constant velocity at h = 1 s and 3 s;
+- predictions (`prediction`): twin / setpoint and twin / constant velocity at h = 1 s and 3 s, with the twin's
+  and the setpoint's RMS [m] beside a non-causal reference: the twin EKF's own later displacement
+  p̂(t+h) − p̂(t) from its trajectory file, scored the same way against the truth. It is what a predictor that
+  knew the estimate's future exactly would score: the change of the estimate's own error over h (fix updates
+  the vehicle then flies out) is in every predictor's score, and no predictor starting from p̂(t) foresees it;
 - wind (`wind.rmse_h_10s_m_s`).
 
 A ratio target is met when the upper end of the Student-t 95 % CI of the per-seed ratios is within it (the
@@ -24,6 +28,8 @@ import json
 import math
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from skytwin.study.stats import summarize
 
@@ -43,8 +49,27 @@ def _ratio(a, b):
     return a / b if a is not None and b not in (None, 0) else None
 
 
-def per_seed(metrics: dict) -> dict[str, float | None]:
-    """The quantities scored per flight, from one cell's metrics.json."""
+def estimate_own_displacement_rms(run: Path, h: float, every_s: float = 1.0, after_s: float = 5.0) -> float | None:
+    """RMS [m] of p(t+h) − p(t) (truth) against p̂(t+h) − p̂(t) (the twin EKF's trajectory), at its estimate times
+    t ≥ `after_s` on the `every_s` grid with t + h ≤ the last estimate (the prediction score's times)."""
+    est_path, truth_path = run / "trajectories" / f"{TWIN}.txt", run / "trajectories" / "groundtruth.txt"
+    if not est_path.is_file() or not truth_path.is_file():
+        return None
+    est, truth = np.loadtxt(est_path, ndmin=2), np.loadtxt(truth_path, ndmin=2)
+    t = est[:, 0]
+    t = t[(t >= after_s - 1e-6) & (np.abs(t / every_s - np.round(t / every_s)) < 1e-3) & (t + h <= t[-1] + 1e-6)]
+    if t.size == 0:
+        return None
+
+    def at(table: np.ndarray, tq: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(tq, table[:, 0], table[:, k]) for k in (1, 2, 3)], axis=1)
+
+    error = (at(truth, t + h) - at(truth, t)) - (at(est, t + h) - at(est, t))
+    return float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
+
+
+def per_seed(metrics: dict, run: Path | None = None) -> dict[str, float | None]:
+    """The quantities scored per flight, from one cell's metrics.json (and, with `run`, its trajectories)."""
     m = metrics["methods"]
     twin, graph, naive = m.get(TWIN, {}), m.get(GRAPH, {}), m.get(NAIVE, {})
     row = {
@@ -65,6 +90,10 @@ def per_seed(metrics: dict) -> dict[str, float | None]:
         p = _get(metrics, "prediction", h) or {}
         row[f"prediction {h} s: twin/setpoint"] = _ratio(p.get("twin"), p.get("setpoint"))
         row[f"prediction {h} s: twin/constant velocity"] = _ratio(p.get("twin"), p.get("constant_velocity"))
+        row[f"prediction {h} s: twin [m]"] = p.get("twin")
+        row[f"prediction {h} s: setpoint [m]"] = p.get("setpoint")
+        row[f"prediction {h} s: the estimate's own later displacement [m] (non-causal)"] = \
+            estimate_own_displacement_rms(run, float(h)) if run is not None else None
     row["wind, horizontal RMSE of 10-s means [m/s]"] = _get(metrics, "wind", "rmse_h_10s_m_s")
     return row
 
@@ -107,7 +136,7 @@ def flights(study: Path) -> dict[str, dict[int, dict]]:
             metrics = cell / "run" / "metrics.json"
             if metrics.exists():
                 out.setdefault(label_dir.name, {})[int(cell.name.split("_")[1])] = \
-                    per_seed(json.loads(metrics.read_text()))
+                    per_seed(json.loads(metrics.read_text()), metrics.parent)
     return out
 
 
