@@ -96,6 +96,9 @@ from skytwin.fusion.gating import Cusum
 
 #: how far back [s] a jump's level is compared with, to tell a slow fault's end from a step's start (`FixJumps`)
 JUMP_LOOKBACKS_S = (30.0, 60.0, 90.0, 120.0)
+#: a jump undoes one the filter took in when their sum is within this fraction of the larger: a step's start and
+#: end are the same size, a slow fault's end and a later step need not be
+CARRIED_UNDO_FRACTION = 0.3
 
 
 @dataclass(frozen=True)
@@ -201,6 +204,8 @@ class TwinEkf:
         #: (fix index, shift [m]) of the last jump a hold took for a slow fault's end: if a later jump undoes it,
         #: it was a step's start
         self.taken_jump: tuple[int, np.ndarray] | None = None
+        #: a jump a hold ended on without telling it (`_note_taken_jump`): its undo ends that fault
+        self.carried_jump: tuple[int, np.ndarray] | None = None
         self.jump_note = ""  #: why the open jump no longer holds the recovery, for the recovery's reason
         self.t: float | None = None
         self.p = np.zeros(3)
@@ -658,6 +663,53 @@ class TwinEkf:
             self.ok_run = min(self.ok_run, index - undo + 1)  # only what passed since the fixes jumped back counts
             self.jump_note = f"; the jump was undone at {self.fix_jumps.time_of(undo):.1f} s"
 
+    def _unpaired_jump(self, since_t: float, tolerance_m: float) -> tuple[int, np.ndarray] | None:
+        """The largest shift since `since_t` [s] (measured over a full span, more than `tolerance_m`) that no later
+        one undid (back to within `tolerance_m`), or None: what the fixes a hold ends on carry that the fixes
+        before it did not."""
+        unpaired: list[tuple[int, np.ndarray]] = []
+        for i in self.fix_jumps.candidates(since_t, tolerance_m):
+            measured = self.fix_jumps.shift(i)
+            if measured is None or measured[1] < self.fix_jumps.span or np.linalg.norm(measured[0]) <= tolerance_m:
+                continue
+            undone = next((k for k, (_j, opening) in enumerate(unpaired)
+                           if np.linalg.norm(opening + measured[0]) <= tolerance_m), None)
+            if undone is None:
+                unpaired.append((i, measured[0]))
+            else:
+                del unpaired[undone]
+        return max(unpaired, key=lambda jump: float(np.linalg.norm(jump[1])), default=None)
+
+    def _note_taken_jump(self) -> None:
+        """A hold ends on the fixes (recovered, or reset for a reason other than a slow fault's end): a jump in it
+        that nothing undid is now in the filter's state (a step's start under the threshold, or one that began
+        inside a hold another alarm had opened), so the jump undoing it, later, ends that fault."""
+        if self.gps_bias_state and self.options.jump_sigma is not None:
+            self.carried_jump = self._unpaired_jump(self.fault_since - self.options.rollback_min_s,
+                                                    0.5 * self._jump_threshold()) or self.carried_jump
+
+    def _undoes_carried(self, index: int, shift: np.ndarray) -> bool:
+        """Whether the shift at fix `index` undoes `carried_jump`: later, the other way, and the same size to 30 %
+        (a slow fault's end and a step of the other sign differ in size; a step's start and end do not)."""
+        carried = self.carried_jump
+        if carried is None or index <= carried[0]:
+            return False
+        size = max(float(np.linalg.norm(shift)), float(np.linalg.norm(carried[1])))
+        return float(np.linalg.norm(shift + carried[1])) <= CARRIED_UNDO_FRACTION * size
+
+    def _review_carried_jump(self) -> None:
+        """In a hold: a jump that undoes the one the filter carries (`_note_taken_jump`) is that fault's end."""
+        carried = self.carried_jump
+        if carried is None or self.slow_fault_end is not None:
+            return
+        for i in self.fix_jumps.candidates(-np.inf, 0.5 * self._jump_threshold(), after_index=carried[0]):
+            measured = self.fix_jumps.shift(i)
+            if measured is not None and measured[1] == self.fix_jumps.span and self._undoes_carried(i, measured[0]):
+                self.slow_fault_end, self.carried_jump, self.open_jump = i, None, None
+                self.jump_note = (f"; the fixes jumped back at {self.fix_jumps.time_of(i):.1f} s and undid the jump "
+                                  f"taken in at {self.fix_jumps.time_of(carried[0]):.1f} s")
+                return
+
     def _classify_onset(self, t: float, fix_index: int | None, rec: TwinEkfRecord) -> None:
         """At an alarm on raw fixes: the largest shift of the last `rollback_min_s` (`FixJumps`), if any, is either
         a step fault's start (more than the jump threshold, and the fixes did not come back to an earlier level:
@@ -673,7 +725,12 @@ class TwinEkf:
         size, at = float(np.linalg.norm(onset[1])), self.fix_jumps.time_of(onset[0])
         returned = self.fix_jumps.returned(onset[0], onset[1], JUMP_LOOKBACKS_S, since_t=self.hold_ended_t)
         taken = self.taken_jump
-        if taken is not None and onset[0] > taken[0] and np.linalg.norm(onset[1] + taken[1]) <= 0.5 * threshold:
+        if self._undoes_carried(onset[0], onset[1]):
+            carried, self.slow_fault_end, self.carried_jump = self.carried_jump, onset[0], None
+            rec.reason += (f"; the fixes jumped {size:.1f} m at {at:.1f} s undoing the jump at "
+                           f"{self.fix_jumps.time_of(carried[0]):.1f} s that a recovery took in: that fault ends here")
+        elif taken is not None and onset[0] > taken[0] and np.linalg.norm(onset[1] + taken[1]) <= min(
+                0.5 * threshold, CARRIED_UNDO_FRACTION * max(size, float(np.linalg.norm(taken[1])))):
             # the jump a hold took for a slow fault's end is undone: it was a step's start, and this is its end
             self.slow_fault_end, self.taken_jump = onset[0], None
             rec.reason += (f"; the fixes jumped {size:.1f} m at {at:.1f} s undoing the jump at "
@@ -713,6 +770,7 @@ class TwinEkf:
             unaided = float(z.t) - max(self.fault_since, self.last_velocity_t)
             held = float(z.t) - self.fault_since
             rate = self._hold_innovation_rate(float(z.t), nu_all[:2])
+            self._review_carried_jump()
             ended = self.slow_fault_end is not None and (self.fix_jumps.shift(self.slow_fault_end) or (0, 0))[1] \
                 == self.fix_jumps.span
             why = (f"held {held:.1f} s > max_hold_s" if o.max_hold_s is not None and held > o.max_hold_s else
@@ -723,6 +781,9 @@ class TwinEkf:
                    f"{o.hold_divergence_window_s:g} s (now {rate:.1f} m/s): the estimate (not the receiver) is "
                    "running away" if self._hold_diverged(float(z.t), rate) else None)
             if why is not None:
+                if not ended:
+                    self._note_taken_jump()
+                why += self.jump_note if ended else ""
                 self.fault, self.open_jump, self.slow_fault_end, self.jump_note = False, None, None, ""
                 self.hold_ended_t = float(z.t)
                 self.nis_window.clear()
@@ -753,6 +814,7 @@ class TwinEkf:
                               f"gate passed {self.ok_run} times in a row and the window NIS is consistent")
                 rec.reason += self.jump_note
                 self.jump_note = ""
+                self._note_taken_jump()
                 self._update(nu, H, Rm)
             else:
                 rec.decision = "fault_hold"

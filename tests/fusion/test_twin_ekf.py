@@ -362,6 +362,28 @@ def test_a_step_taken_for_a_slow_faults_end_ends_with_its_jump_back() -> None:
     assert err[window(ts, (STEP[1] + 10.0, 400.0))].max() < 5.0
 
 
+def test_a_step_a_recovery_took_in_ends_with_its_jump_back() -> None:
+    """Seed 2 with a step under the jump threshold (`jump_sigma` 8: 16 m): the step's hold is not told a step's start
+    and recovers onto the stepped fixes at 341 s. The jump it ended on is carried; the jump back at the step's end
+    undoes it and ends that fault within a few fixes, instead of being read as a new step's start (which would
+    wait for an undo that never comes)."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=2, jump_sigma=8.0)
+    assert any(r.decision == "recovered" and STEP[0] < r.t < STEP[1] for r in ekf.records)
+    alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and r.t >= STEP[1])
+    assert "that a recovery took in" in alarm.reason
+    reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
+    assert reset.t - STEP[1] <= 6.0
+    assert err[window(ts, (STEP[1] + 10.0, 400.0))].max() < 5.0
+
+
+def test_a_slow_faults_end_is_not_undone_by_a_larger_step() -> None:
+    """Seed 7 with `jump_sigma` 6: the ramp's end (5.2 m back) is taken as a slow fault's end; the 10-m step of the
+    other sign 100 s later is not its undo (their sum is 5 m, over 30 % of the step), so the step is held."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=7, jump_sigma=6.0)
+    assert not [r for r in ekf.records if r.decision == "position_reset" and STEP[0] <= r.t < STEP[1]]
+    assert err[window(ts, (STEP[0] + 2.0, STEP[1]))].max() < 5.0
+
+
 def test_raw_fixes_take_the_launch_pad_height() -> None:
     """With the pad's height known, the first fix's vertical error goes into the receiver-bias state."""
     ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", takeoff_height_m=0.1))
