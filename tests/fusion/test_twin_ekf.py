@@ -354,9 +354,13 @@ def test_a_step_taken_for_a_slow_faults_end_ends_with_its_jump_back() -> None:
     like the end of a slow fault and the hold took the stepped fixes (the residual risk of telling the two apart).
     When the fixes jump back at the step's end, that undoes the jump taken: the hold ends on the fixes again at
     once, so the step's error does not outlast the step."""
-    ts, err, _fix_err, ekf = fly_fixes(seed=4)
+    _assert_the_step_ends_at_its_jump_back(*fly_fixes(seed=4), "that was a step fault")
+
+
+def _assert_the_step_ends_at_its_jump_back(ts, err, _fix_err, ekf, why: str) -> None:
+    """The alarm at the step's end says `why`, the hold ends on the fixes within 6 s, and the error stays small."""
     alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and r.t >= STEP[1])
-    assert "that was a step fault" in alarm.reason
+    assert why in alarm.reason
     reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
     assert reset.t - STEP[1] <= 6.0
     assert err[window(ts, (STEP[1] + 10.0, 400.0))].max() < 5.0
@@ -367,13 +371,9 @@ def test_a_step_a_recovery_took_in_ends_with_its_jump_back() -> None:
     and recovers onto the stepped fixes at 341 s. The jump it ended on is carried; the jump back at the step's end
     undoes it and ends that fault within a few fixes, instead of being read as a new step's start (which would
     wait for an undo that never comes)."""
-    ts, err, _fix_err, ekf = fly_fixes(seed=2, jump_sigma=8.0)
-    assert any(r.decision == "recovered" and STEP[0] < r.t < STEP[1] for r in ekf.records)
-    alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and r.t >= STEP[1])
-    assert "that a recovery took in" in alarm.reason
-    reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
-    assert reset.t - STEP[1] <= 6.0
-    assert err[window(ts, (STEP[1] + 10.0, 400.0))].max() < 5.0
+    flight = fly_fixes(seed=2, jump_sigma=8.0)
+    assert any(r.decision == "recovered" and STEP[0] < r.t < STEP[1] for r in flight[3].records)
+    _assert_the_step_ends_at_its_jump_back(*flight, "that a recovery took in")
 
 
 def test_a_slow_faults_end_is_not_undone_by_a_larger_step() -> None:
