@@ -204,7 +204,7 @@ class TwinEkf:
         #: (fix index, shift [m]) of the last jump a hold took for a slow fault's end: if a later jump undoes it,
         #: it was a step's start
         self.taken_jump: tuple[int, np.ndarray] | None = None
-        #: a jump a hold ended on without telling it (`_note_taken_jump`): its undo ends that fault
+        #: a jump a hold ended on without telling it (`_note_carried_jump`): its undo ends that fault
         self.carried_jump: tuple[int, np.ndarray] | None = None
         self.jump_note = ""  #: why the open jump no longer holds the recovery, for the recovery's reason
         self.t: float | None = None
@@ -680,7 +680,7 @@ class TwinEkf:
                 del unpaired[undone]
         return max(unpaired, key=lambda jump: float(np.linalg.norm(jump[1])), default=None)
 
-    def _note_taken_jump(self) -> None:
+    def _note_carried_jump(self) -> None:
         """A hold ends on the fixes (recovered, or reset for a reason other than a slow fault's end): a jump in it
         that nothing undid is now in the filter's state (a step's start under the threshold, or one that began
         inside a hold another alarm had opened), so the jump undoing it, later, ends that fault."""
@@ -698,7 +698,7 @@ class TwinEkf:
         return float(np.linalg.norm(shift + carried[1])) <= CARRIED_UNDO_FRACTION * size
 
     def _review_carried_jump(self) -> None:
-        """In a hold: a jump that undoes the one the filter carries (`_note_taken_jump`) is that fault's end."""
+        """In a hold: a jump that undoes the one the filter carries (`_note_carried_jump`) is that fault's end."""
         carried = self.carried_jump
         if carried is None or self.slow_fault_end is not None:
             return
@@ -782,7 +782,7 @@ class TwinEkf:
                    "running away" if self._hold_diverged(float(z.t), rate) else None)
             if why is not None:
                 if not ended:
-                    self._note_taken_jump()
+                    self._note_carried_jump()
                 why += self.jump_note if ended else ""
                 self.fault, self.open_jump, self.slow_fault_end, self.jump_note = False, None, None, ""
                 self.hold_ended_t = float(z.t)
@@ -814,7 +814,7 @@ class TwinEkf:
                               f"gate passed {self.ok_run} times in a row and the window NIS is consistent")
                 rec.reason += self.jump_note
                 self.jump_note = ""
-                self._note_taken_jump()
+                self._note_carried_jump()
                 self._update(nu, H, Rm)
             else:
                 rec.decision = "fault_hold"
