@@ -12,6 +12,12 @@ at each EKF step with the specific force averaged since the previous step (itera
 airborne: on the ground the contact pushes too). Jacobian ∂f_xy/∂w = [Rᵀ·c·(|v_a|·I + v_a·v_aᵀ/|v_a|)]_xy:
 no information at zero airspeed, where quadratic drag has no slope, so the variance grows there.
 
+Only the horizontal wind is updated; the vertical one is held at its prior (0, σ_vertical). In near-level
+flight f_xy sees w_z only through |v_a|, to second order, so w_z trades against the horizontal airspeed's
+magnitude: any error in the drag's scale (the nominal c is 5–20 % off) is then explained by a vertical wind
+instead. Left free, it ran to −6.8 m/s on a flight whose true vertical wind stayed within ±0.6 m/s, and
+took the horizontal estimate 1.5 m/s off with it.
+
 Why not the twin EKF's model-error acceleration b: in this closed loop the real vehicle's velocity integrator
 cancels the steady wind force, and the twin (still air) needs no such command, so in steady flight both
 accelerate alike and b sees only the part of the wind force that changes faster than the integrator. The
@@ -20,7 +26,7 @@ specific force sees the drag itself, as PX4's multirotor drag fusion uses it.
 Reported covariance = the filter's + the EKF's velocity covariance (w = v − v_a takes the velocity error one
 to one, and that error is slow, so the filter cannot average it away) + the drag model's own error: a relative
 error σ_c of c moves |v_a| by ½·σ_c·|v_a| along the airspeed. The vertical wind is seen only through
-|v − w|; it stays near its prior, and its variance says so.
+|v − w|; it is not updated (above), and its variance is the prior's.
 
 Nothing here reads truth; the only vehicle numbers are the nominal ones the caller passes (c).
 """
@@ -28,6 +34,7 @@ Nothing here reads truth; the only vehicle numbers are the nominal ones the call
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from pydantic import Field
@@ -44,6 +51,8 @@ class WindFilterOptions(StrictModel):
 
     horizontal_sigma_m_s: float = Field(5.0, gt=0.0)  #: stationary σ of each horizontal wind component
     vertical_sigma_m_s: float = Field(1.0, gt=0.0)  #: ... of the vertical one (near the ground: small)
+    #: "prior": the vertical wind is held at its prior (module docstring); "estimated": f_xy updates it too
+    vertical_wind: Literal["prior", "estimated"] = "prior"
     tau_s: float = Field(30.0, gt=0.0)  #: correlation time of the wind the filter follows [s]
     accel_floor_m_s2: float = Field(0.03, ge=0.0)  #: f error beyond white noise (misalignment, vibration)
     drag_relative_sigma: float = Field(0.2, ge=0.0)  #: relative error of the nominal c (C_d, area, mass)
@@ -132,6 +141,8 @@ class WindFilter:
         x = x0.copy()
         for i in range(o.iterations):
             H = drag_jacobian(x, v, quat_wxyz, c)[:2]
+            if o.vertical_wind == "prior":
+                H[:, 2] = 0.0  # the vertical wind is held at its prior (module docstring)
             h = drag_specific_force(x, v, quat_wxyz, c)[:2]
             nu = f[:2] - h - H @ (x0 - x)
             S = H @ P0 @ H.T + Rm

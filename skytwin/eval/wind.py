@@ -2,8 +2,10 @@
 
 Both series are averaged over consecutive windows [a, a + window) from `after_s` on, each window complete
 inside both series, and the error of the mean horizontal wind (east, north) is scored: RMSE = √(mean |e|²)
-[m/s] over the windows. Averaging first scores the estimate the way a user reads it (the mean wind over
-a few seconds), not its per-sample gust noise. Pure numpy.
+[m/s] over the windows. Given the times the vehicle was in flight (`in_flight`, from the truth), only the
+windows flown throughout count: on the ground the drag the estimate reads is gone, so the landing's last
+seconds, like the take-off's first ones, are not a wind estimate to score. Averaging first scores the
+estimate the way a user reads it (the mean wind over a few seconds), not its per-sample gust noise. Pure numpy.
 """
 
 from __future__ import annotations
@@ -33,8 +35,9 @@ def window_edges(t_end: float, after_s: float = AFTER_S, window_s: float = WINDO
 
 
 def wind_rmse_h(t_est: np.ndarray, wind_est: np.ndarray, t_true: np.ndarray, wind_true: np.ndarray,
-                after_s: float = AFTER_S, window_s: float = WINDOW_S) -> dict:
-    """metrics.json `wind`: {"rmse_h_10s_m_s": RMSE [m/s] or None, "n_windows": windows scored}."""
+                after_s: float = AFTER_S, window_s: float = WINDOW_S, in_flight=None) -> dict:
+    """metrics.json `wind`: {"rmse_h_10s_m_s": RMSE [m/s] or None, "n_windows": windows scored}. `in_flight`:
+    (t [s], airborne flags) of the truth, or None to score every window."""
     if len(t_est) == 0 or len(t_true) == 0:
         return {"rmse_h_10s_m_s": None, "n_windows": 0}
     edges = window_edges(min(float(t_est[-1]), float(t_true[-1])), after_s, window_s)
@@ -43,6 +46,10 @@ def wind_rmse_h(t_est: np.ndarray, wind_est: np.ndarray, t_true: np.ndarray, win
     est = window_means(t_est, np.asarray(wind_est)[:, :2], edges)
     true = window_means(t_true, np.asarray(wind_true)[:, :2], edges)
     ok = np.isfinite(est).all(axis=1) & np.isfinite(true).all(axis=1)
+    if in_flight is not None:
+        t_flight, airborne = (np.asarray(a) for a in in_flight)
+        grounded = window_means(t_flight, (~airborne.astype(bool)).astype(float)[:, None], edges)[:, 0]
+        ok &= grounded == 0.0
     if not ok.any():
         return {"rmse_h_10s_m_s": None, "n_windows": 0}
     err = est[ok] - true[ok]

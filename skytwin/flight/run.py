@@ -47,6 +47,7 @@ DEFAULT_DURATION_S: float | None = None
 METHODS = tuple(METHOD_TABLE)
 INCOMPLETE = "INCOMPLETE"
 SCORE_AFTER_S = 5.0  #: predictor scores skip the take-off transient [s]
+WIND_SCORED_ABOVE_PAD_M = 0.5  #: a wind window is scored if the true height stays this far above the launch pad
 FLIGHT_NOTE = ("The vehicle flew closed-loop on gps_vo_imu_twin's causal output (never on truth): the VIO on the "
                "rendered RGB-D frames and the IMU, both GPS/VIO pose graphs, and the twin EKF ran online in the "
                "loop, with the twin (nominal parameters, still air) in its own process over the signed MAVLink "
@@ -254,16 +255,27 @@ def _run_stages(scenario: Scenario, options: RunOptions, work: Path) -> RunResul
 
 def wind_score(wind_csv: Path, dataset: Path) -> dict:
     """metrics.json `wind`: the estimate's horizontal RMSE over 10-s window means after 30 s against the dataset's
-    truth/wind.csv (`skytwin.eval.wind`; None and 0 windows where the dataset has no wind truth)."""
-    from skytwin.eval.wind import wind_rmse_h
-    from skytwin.io.truth import TruthReader
+    truth/wind.csv, over the windows flown throughout (`skytwin.eval.wind`; the truth's first height is the launch
+    pad's; None and 0 windows where the dataset has no wind truth)."""
     from skytwin.io.wind_csv import read_wind_csv
 
-    truth = TruthReader(dataset).wind()
+    est = read_wind_csv(wind_csv)
+    return wind_truth_score(est.t, est.wind_world, dataset)
+
+
+def wind_truth_score(t: np.ndarray, wind_world: np.ndarray, dataset: Path) -> dict:
+    """`wind_score` of an estimate series (t [s], N×3 ENU [m/s]) against the dataset's truth."""
+    from skytwin.eval.wind import wind_rmse_h
+    from skytwin.io.truth import TruthReader
+
+    reader = TruthReader(dataset)
+    truth = reader.wind()
     if truth is None:
         return {"rmse_h_10s_m_s": None, "n_windows": 0}
-    est = read_wind_csv(wind_csv)
-    return wind_rmse_h(est.t, est.wind_world, truth.t, truth.wind_world)
+    state = reader.groundtruth()
+    height = state.position_world[:, 2]
+    airborne = height - height[0] >= WIND_SCORED_ABOVE_PAD_M
+    return wind_rmse_h(t, wind_world, truth.t, truth.wind_world, in_flight=(state.t, airborne))
 
 
 def vio_calibration_score(flight) -> dict:

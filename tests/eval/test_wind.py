@@ -26,3 +26,13 @@ def test_gust_noise_averages_out_and_short_flights_score_nothing() -> None:
     assert wind_rmse_h(t, est, t, truth)["rmse_h_10s_m_s"] < 0.15  # 0.5 m/s per sample, 100 per window
     assert wind_rmse_h(t[:250], est[:250], t, truth) == {"rmse_h_10s_m_s": None, "n_windows": 0}
     assert len(window_edges(29.0)) == 0 and list(window_edges(50.0)) == [30.0, 40.0, 50.0]
+
+
+def test_only_the_windows_flown_throughout_are_scored() -> None:
+    t = np.arange(0.0, 80.0, 0.1)
+    truth = np.tile([2.0, -1.0, 0.0], (len(t), 1))
+    est = truth.copy()
+    est[t >= 65.0] = 0.0  # landed at 65 s: the estimate no longer reads the wind
+    airborne = t < 65.0
+    assert wind_rmse_h(t, est, t, truth)["n_windows"] == 4  # [30, 40) … [60, 70)
+    assert wind_rmse_h(t, est, t, truth, in_flight=(t, airborne)) == {"rmse_h_10s_m_s": 0.0, "n_windows": 3}

@@ -75,6 +75,7 @@ def test_known_specific_force_gives_the_wind_and_the_information_form_variance()
     for vk, qk in zip(v[1:], q[1:], strict=True):  # the first step has no interval to average over
         H = np.column_stack([(drag_specific_force(wind + eps * e, vk, qk, C)
                               - drag_specific_force(wind - eps * e, vk, qk, C)) / (2 * eps) for e in np.eye(3)])[:2]
+        H[:, 2] = 0.0  # the vertical wind is held at its prior
         info += H.T @ H / r
     # within the linearisation: the first updates are taken at an estimate still far from the truth
     assert out[-1].covariance == pytest.approx(np.linalg.inv(info), rel=0.06)
@@ -93,6 +94,37 @@ def test_noisy_flight_is_consistent_and_the_vertical_stays_uncertain() -> None:
     assert np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1))) < 0.3
     assert np.median(var[:, 2]) > 5 * np.median(var[:, :2])  # body z is the thrust axis: up is barely seen
     assert flt.stats["updates"] == len(out) - 1 and flt.stats["gated"] == 0
+
+
+def _climbing_laps(true_c: float, vertical_wind: str, seconds: float = 100.0, dt: float = 0.1):
+    """Laps at 3 m/s, pitched 0.1 rad, climbing and sinking at up to 0.5 m/s, with 0.03 m/s² of force noise,
+    in a 2.5 m/s wind; the filter has the nominal C, the vehicle `true_c`: the estimates after 20 s."""
+    rng = np.random.default_rng(1)
+    wind = np.array([2.0, -1.5, 0.0])
+    flt = WindFilter(C, DENSITY, WindFilterOptions(vertical_wind=vertical_wind))
+    errors = []
+    for tk in dt * np.arange(1, round(seconds / dt) + 1):
+        heading = 2 * np.pi * tk / 20.0
+        v = np.array([3.0 * np.cos(heading), 3.0 * np.sin(heading), 0.5 * np.sin(0.5 * tk)])
+        q = _quat(heading, 0.0, 0.1)
+        f = drag_specific_force(wind, v, q, true_c) + 0.03 * rng.standard_normal(3)
+        flt.add_imu(ImuSample(tk, np.zeros(3), f))
+        estimate = flt.step(tk, v, np.zeros((3, 3)), q, True)
+        if tk > 20.0:
+            errors.append(estimate.wind_world - wind)
+    return np.array(errors)
+
+
+def test_a_drag_scale_error_does_not_become_a_vertical_wind() -> None:
+    """The vehicle's drag 10 % below the nominal model's. Held at its prior, the vertical wind stays 0 and the
+    horizontal error is the drag error's (the airspeed about 5 % off). Let f_xy move it, and the tilt's share of
+    the vertical drag lets it run to several m/s, taking the horizontal estimate with it."""
+    held = _climbing_laps(0.9 * C, "prior")
+    free = _climbing_laps(0.9 * C, "estimated")
+    assert np.abs(held[:, 2]).max() == 0.0
+    assert np.sqrt(np.mean(np.sum(held[:, :2] ** 2, axis=1))) < 0.45
+    assert np.abs(free[:, 2]).max() > 3.0
+    assert np.sqrt(np.mean(np.sum(free[:, :2] ** 2, axis=1))) > 0.8
 
 
 def test_reported_covariance_adds_the_velocity_and_the_drag_model_error() -> None:
