@@ -14,6 +14,14 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+#: how far back [s] a jump's level is compared with, to tell a slow fault's end from a step's start (`returned`)
+LOOKBACKS_S = (30.0, 60.0, 90.0, 120.0)
+#: a shift undoes an earlier one when their sum is within this fraction of the earlier's size: a step's start and
+#: end are the same size
+UNDO_FRACTION = 0.3
+MAD_TO_SIGMA = 1.4826  #: a normal distribution's σ per median absolute deviation
 
 
 @dataclass
@@ -49,6 +57,19 @@ class FixJumps:
         if not before or not after:
             return None
         return np.median(after, axis=0) - np.median(before, axis=0), len(after)
+
+    def shift_scatter(self, last: int = 120) -> float | None:
+        """The robust σ [m] of the shift at a fix, over the last `last` fixes (1.4826 × the median absolute
+        deviation per horizontal axis, their mean): how far the level moves over a span by the receiver's own
+        noise, measured on the data rather than taken from its eph. A fault's few shifts do not move a median.
+        None with fewer than 20 shifts to look at."""
+        ys = np.array([y for _i, _t, y in list(self.track)[-(last + 2 * self.span - 1):]])
+        if len(ys) < 20 + 2 * self.span - 1:
+            return None
+        level = np.median(sliding_window_view(ys, self.span, axis=0), axis=2)  # level[j]: fixes j … j + span − 1
+        shifts = level[self.span:] - level[:-self.span]
+        deviation = np.abs(shifts - np.median(shifts, axis=0))
+        return float(np.mean(MAD_TO_SIGMA * np.median(deviation, axis=0)))
 
     def time_of(self, index: int) -> float:
         return next((t for i, t, _y in self.track if i == index), float("nan"))

@@ -83,6 +83,10 @@ class PoseGraphOptions(StrictModel):
     vio_max_step_rot_var: float = Field(0.01, gt=0.0)  # [rad²]
     vio_rel_sigma_per_m: float = Field(0.002, ge=0.0)  # extra translation σ per metre travelled [m/m]
     vio_rel_sigma_rot_rad: float = Field(2e-4, ge=0.0)  # extra rotation σ per keyframe step [rad]
+    # extra translation random walk per axis [m/√s, world]: a VIO whose calibration is off drifts at a steady
+    # velocity its own covariance does not describe; without this the graph holds that drift against the GPS
+    vio_rel_sigma_per_sqrt_s: float = Field(0.0, ge=0.0)
+    vio_vertical_sigma_per_sqrt_s: float = Field(0.0, ge=0.0)  # … the same, on the vertical axis only
     tilt_sigma_rad: float = Field(0.01, gt=0.0)  # VIO gravity direction as an attitude factor per keyframe
     gps_sigma_scale: float = Field(1.0, gt=0.0)  # × eph/epv
     match_max_gap_s: float = Field(0.5, gt=0.0)  # a fix needs VIO poses within this much on both sides
@@ -100,6 +104,13 @@ class PoseGraphOptions(StrictModel):
     # on an alarm would take away the heading itself
     drift_arm_yaw_sigma_deg: float = Field(5.0, gt=0.0)
     recover_fixes: int = Field(3, ge=1)  # consecutive consistent fixes that end a fault state
+    # a level shift in the fixes against the VIO's dead reckoning (`FixJumps`) of more than `step_jump_sigma` ×
+    # its own robust σ (measured on the fixes, not taken from eph) and at least `step_jump_min_m`, that does not
+    # take the fixes back to an earlier level, is a step fault's start: the GPS is held until a later shift undoes
+    # it, or for `step_max_hold_s`. Without it the hold's growing uncertainty lets the stepped fixes in. None: off
+    step_jump_sigma: float | None = Field(5.0, gt=0.0)
+    step_jump_min_m: float = Field(3.0, gt=0.0)
+    step_max_hold_s: float = Field(120.0, gt=0.0)
     #: ENU height [m] of the body at the VIO's first keyframe when it starts at rest on the launch pad (a
     #: site fact, like the ENU origin, plus the vehicle's nominal rest height); None = unknown. It fixes the
     #: VIO → ENU vertical offset, which a single-frequency GPS knows only to its epv (2–3 m)

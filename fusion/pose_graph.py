@@ -31,12 +31,21 @@ on the normalised innovations of the fixes that passed it. The CUSUM starts only
 cannot be told from a heading error, and an alarm would remove the heading with them. A CUSUM alarm
 puts the GPS into a fault state: the GPS factors added since the drift's onset (the CUSUM's last zero) are
 removed from the graph, and fixes are refused until `recover_fixes` consecutive fixes pass the gate again.
-Every decision is recorded per fix.
+
+A step fault outlasts that test: while fixes are refused the graph's uncertainty grows, until a fix 10 m off
+passes the gate and the graph follows the step; when the step ends, the true fixes are then the ones refused.
+So the robust graph also follows each fix against its own dead reckoning (`FixJumps`: the fix-to-fix change
+less the VIO's, through the alignment). When a fix is refused or raises the alarm, a level shift in the last
+`STEP_LOOKBACK_S` larger than `step_jump_sigma` × the shifts' own robust σ, which took the fixes away from the
+graph's estimate (the end of a fault the graph held against brings them back to it) and not back to an earlier
+level, is a step's start: the GPS is held (`fault_hold`) until a later shift undoes it, then
+recovers as after any alarm. Every decision is recorded per fix.
 """
 
 from __future__ import annotations
 
 import logging
+from collections import deque
 from dataclasses import dataclass, field
 
 import gtsam
@@ -47,6 +56,7 @@ from skytwin.core.errors import FusionError
 from skytwin.core.measurements import PoseEstimate
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
+from skytwin.fusion.fix_jumps import LOOKBACKS_S, UNDO_FRACTION, FixJumps
 from skytwin.fusion.gating import ChiSquareGate, Cusum
 from skytwin.fusion.gps import GpsTrack
 from skytwin.fusion.options import PoseGraphOptions
@@ -56,6 +66,7 @@ log = logging.getLogger(__name__)
 ALIGN_KEY = A(0)
 HISTORY_FIXES = 120  # how far back a drift alarm may remove fixes
 HEADING_GUESS_SIGMA_DEG = 15.0  # 1-σ of a compass heading with uncalibrated hard iron, before the GPS alignment
+STEP_LOOKBACK_S = 30.0  # how far back from a refused fix a step's start is looked for [s]
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -154,6 +165,10 @@ class GpsVioGraph:
         #: R_enu_vio before the GPS alignment (e.g. from the magnetometer); None = identity (yaw unknown)
         self.heading_guess: gtsam.Rot3 | None = None
         self._pending_fixes: list[int] = []  # fixes pushed, not yet due (online stepping)
+        self.jumps = FixJumps()  # the fixes against the VIO's dead reckoning (robust mode, `step_jump_sigma`)
+        self._tracked: tuple[int, np.ndarray, np.ndarray] | None = None  # (fix, z ENU, VIO position) last tracked
+        self.open_step: tuple[int, np.ndarray, float, float] | None = None  # (index, shift [m], t [s], tolerance)
+        self._innovations: deque[tuple[int, np.ndarray]] = deque(maxlen=self.jumps.keep)  # (index, ν_h [m])
 
     # -- noise models -------------------------------------------------------------------------------------
     def _between_noise(self, k: int) -> gtsam.noiseModel.Base:
@@ -167,6 +182,9 @@ class GpsVioGraph:
         else:
             var_world = np.full(6, o.vio_fallback_var)
         var_world[:3] += (o.vio_rel_sigma_per_m * dist) ** 2
+        dt = float(vio.t[k] - vio.t[k - 1])
+        var_world[:3] += o.vio_rel_sigma_per_sqrt_s ** 2 * dt
+        var_world[2] += o.vio_vertical_sigma_per_sqrt_s ** 2 * dt
         var_world[3:] += o.vio_rel_sigma_rot_rad ** 2
         var_world = np.minimum(var_world, [o.vio_max_step_var] * 3 + [o.vio_max_step_rot_var] * 3)
         cov = world_to_tangent(np.diag(var_world), vio.poses[k - 1].rotation().matrix())
@@ -328,6 +346,20 @@ class GpsVioGraph:
             self.drift_armed_t = t_f
             log.info("pose graph: heading known to %.1f° at t=%.1f s; drift detection starts",
                      np.degrees(np.sqrt(yaw_var)), t_f)
+        self._track(fix, k, delta, nu)
+        if self.open_step is not None:
+            ended = self._step_ended(t_f)
+            if ended is None:
+                self.records.append(FixRecord(t_f, "fault_hold", stat, self.cusum.level))
+                self.last_decision = "gps_fault"
+                return
+            if ended == "undone":  # the fixes are back at their level before the step: as good as then
+                self.fault = False
+                self.cusum.reset()
+                self.history.clear()
+                passes = True
+        if not passes:
+            self._look_for_step(t_f)
         if self.fault:
             self.ok_run = self.ok_run + 1 if passes else 0
             if self.ok_run < self.o.recover_fixes:
@@ -345,6 +377,7 @@ class GpsVioGraph:
         alarm = self.drift_armed_t is not None and self.cusum.update(nu / np.sqrt(np.diag(S)))
         if alarm:
             self._drift_alarm(t_f, stat)
+            self._look_for_step(t_f)
             return
         indices = self._update(*self._one(fix, k, delta))
         self.records.append(FixRecord(t_f, "used", stat, self.cusum.level))
@@ -354,6 +387,78 @@ class GpsVioGraph:
         self.history.append((len(self.records) - 1, indices[0], np.concatenate([self.cusum.pos, self.cusum.neg])))
         del self.history[:-HISTORY_FIXES]
         self.last_decision = "used"
+
+    # -- step faults (module docstring) -----------------------------------------------------------------------
+    def _track(self, fix: int, k: int, delta: gtsam.Pose3, nu: np.ndarray) -> None:
+        """Add the fix to `jumps`: its horizontal change since the previous fix less the VIO's own, rotated into
+        ENU by the alignment (the track restarts after a fix that was not tracked); keep its innovation `nu`."""
+        if self.o.step_jump_sigma is None:
+            return
+        p_vio = np.asarray(self.vio.poses[k].transformFrom(delta.translation()), dtype=float)
+        z = np.asarray(self.gps.enu[fix], dtype=float)
+        change = None
+        if self._tracked is not None and self._tracked[0] == fix - 1:
+            moved = self.est.atPose3(ALIGN_KEY).rotation().rotate(p_vio - self._tracked[2])
+            change = (z - self._tracked[1])[:2] - np.asarray(moved, dtype=float)[:2]
+        self._tracked = (fix, z, p_vio)
+        index = self.jumps.add(float(self.gps.t[fix]), change)
+        self._innovations.append((index, np.asarray(nu, dtype=float)[:2].copy()))
+
+    def _moved_away(self, index: int) -> bool:
+        """Whether the shift at `index` took the fixes away from the graph's estimate: their mean horizontal
+        innovation over the span after it is larger than over the span before. A step's start does; the end of
+        a fault the graph did not follow (a ramp it held against) brings them back to the estimate."""
+        span = self.jumps.span
+        before = [v for i, v in self._innovations if index - span <= i < index]
+        after = [v for i, v in self._innovations if index <= i < index + span]
+        if not before or not after:
+            return True
+        return float(np.linalg.norm(np.mean(after, axis=0))) > float(np.linalg.norm(np.mean(before, axis=0)))
+
+    def _step_threshold(self) -> float:
+        """The size [m] a level shift must exceed to be a step's start (`step_jump_sigma`); inf while the track
+        is too short to measure its own scatter."""
+        scatter = self.jumps.shift_scatter()
+        if scatter is None or self.o.step_jump_sigma is None:
+            return np.inf
+        return max(self.o.step_jump_min_m, self.o.step_jump_sigma * scatter)
+
+    def _look_for_step(self, t_f: float) -> None:
+        """A refused fix or an alarm: a step's start in the last `STEP_LOOKBACK_S` (measured over a full span,
+        larger than the threshold, not back to an earlier level) opens a hold that waits for its undoing."""
+        if self.open_step is not None or self.drift_armed_t is None or self.o.step_jump_sigma is None:
+            return
+        threshold = self._step_threshold()
+        if not np.isfinite(threshold):
+            return
+        for i in self.jumps.candidates(t_f - STEP_LOOKBACK_S, 0.5 * threshold):
+            measured = self.jumps.shift(i)
+            if (measured is None or measured[1] < self.jumps.span or np.linalg.norm(measured[0]) <= threshold
+                    or not self._moved_away(i) or self.jumps.returned(i, measured[0], LOOKBACKS_S) is not None):
+                continue
+            # the undoing shift is the same size to UNDO_FRACTION, or to 3 σ of the sum of two shifts' noise
+            tolerance = max(UNDO_FRACTION * float(np.linalg.norm(measured[0])),
+                            3.0 * np.sqrt(2.0) * threshold / self.o.step_jump_sigma)
+            self.open_step, self.fault, self.ok_run = (i, measured[0], t_f, tolerance), True, 0
+            log.info("pose graph: the fixes jumped %.1f m at t=%.1f s (threshold %.1f m): a step fault; the GPS is "
+                     "held until that is undone", float(np.linalg.norm(measured[0])), self.jumps.time_of(i), threshold)
+            return
+
+    def _step_ended(self, t_f: float) -> str | None:
+        """Whether the open step is over: "undone" (a later shift undid it: the same size to its tolerance, the
+        other way), "timeout" (held for `step_max_hold_s`; the ordinary recovery follows) or None."""
+        index, shift, opened, tolerance = self.open_step
+        undo = self.jumps.undoing(index, shift, tolerance)
+        if undo is None and t_f - opened < self.o.step_max_hold_s:
+            return None
+        self.open_step, self.ok_run = None, 0
+        if undo is not None:
+            log.info("pose graph: the step of t=%.1f s was undone at t=%.1f s; the GPS is used again",
+                     self.jumps.time_of(index), self.jumps.time_of(undo))
+            return "undone"
+        log.info("pose graph: the step of t=%.1f s not undone after %.0f s; the hold ends",
+                 self.jumps.time_of(index), self.o.step_max_hold_s)
+        return "timeout"
 
     def _guess(self, z: np.ndarray, p_vio: np.ndarray) -> gtsam.Pose3:
         """The VIO → ENU guess before the alignment: `heading_guess` (or identity) through one fix (its height

@@ -91,11 +91,10 @@ from skytwin.core.atmosphere import isa_altitude_m
 from skytwin.core.errors import FusionError
 from skytwin.core.measurements import BaroSample, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
+from skytwin.fusion.fix_jumps import LOOKBACKS_S as JUMP_LOOKBACKS_S
 from skytwin.fusion.fix_jumps import FixJumps
 from skytwin.fusion.gating import Cusum
 
-#: how far back [s] a jump's level is compared with, to tell a slow fault's end from a step's start (`FixJumps`)
-JUMP_LOOKBACKS_S = (30.0, 60.0, 90.0, 120.0)
 #: a jump undoes one the filter took in when their sum is within this fraction of the larger: a step's start and
 #: end are the same size, a slow fault's end and a later step need not be
 CARRIED_UNDO_FRACTION = 0.3

@@ -54,3 +54,12 @@ def test_a_restart_clears_the_track() -> None:
     jumps.add(1.0, np.array([1.0, 0.0]))
     jumps.add(2.0, None)
     assert len(jumps.track) == 1 and jumps.shift(2) is None
+
+
+def test_the_shift_scatter_is_measured_on_the_fixes_and_a_step_does_not_move_it() -> None:
+    """White noise σ per axis: a shift is a difference of two 3-fix medians, so its σ is about 1.2·σ·√(2/3)
+    ≈ 0.96·σ; a 10-m step among the last 120 fixes leaves that robust figure where it was."""
+    quiet = _track([0.0] * 200, sigma=2.0).shift_scatter()
+    stepped = _track([0.0] * 140 + [10.0] * 60, sigma=2.0).shift_scatter()
+    assert 1.6 < quiet < 2.3 and abs(stepped - quiet) < 0.3
+    assert _track([0.0] * 20).shift_scatter() is None  # too few fixes to say

@@ -182,3 +182,22 @@ def test_gps_that_never_moves_cannot_align():
     gps = GpsTrack(t, np.zeros((len(t), 3)), np.ones((len(t), 3)), {"latitude": 0, "longitude": 0, "altitude": 0})
     with pytest.raises(FusionError, match="never moved far enough"):
         GpsVioGraph(vio, gps).run()
+
+
+def test_a_long_step_is_held_until_the_fixes_jump_back():
+    """An 8-m step for 80 s in fixes with 1 m of white noise: the gate alone lets the stepped fixes in once its
+    hold has grown the uncertainty; read as a step's start (the fixes against the VIO's dead reckoning jump and
+    do not come back), the GPS is held until the jump back, and the graph rides the VIO through it."""
+    step = lambda t: np.outer((t >= 60.0) & (t < 140.0), [8.0, 0.0, 0.0])  # noqa: E731
+    vio, gps = make_vio(200.0, drift_per_s=(0.01, 0.0, 0.0)), make_gps(200.0, sigma=2.0, noise=1.0, offsets=step,
+                                                                          seed=2)
+    held = GpsVioGraph(vio, gps).run()
+    gate_only = GpsVioGraph(vio, gps, PoseGraphOptions(step_jump_sigma=None)).run()
+    assert {r.decision for r in held.fixes if 64.0 <= r.t < 140.0} == {"fault_hold"}
+    assert {"used", "removed"} & {r.decision for r in gate_only.fixes if 64.0 <= r.t < 140.0}  # taken in, for a while
+    assert [r.decision for r in held.fixes if 143.0 <= r.t < 150.0] == ["used"] * 7  # back on the fixes at once
+    t, err_held = errors(held.causal)
+    _, err_gate = errors(gate_only.causal)
+    window = (t >= 60.0) & (t < 140.0)
+    assert err_held[window].max() < 1.6
+    assert err_gate[window].max() > 2.4
