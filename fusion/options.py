@@ -86,7 +86,10 @@ class PoseGraphOptions(StrictModel):
     # extra translation random walk per axis [m/√s, world]: a VIO whose calibration is off drifts at a steady
     # velocity its own covariance does not describe; without this the graph holds that drift against the GPS
     vio_rel_sigma_per_sqrt_s: float = Field(0.0, ge=0.0)
-    vio_vertical_sigma_per_sqrt_s: float = Field(0.0, ge=0.0)  # … the same, on the vertical axis only
+    # … the same, on the vertical axis only: a mount rotation error of 1° tilts the VIO's climb, and 400-s flights
+    # drifted 5–22 m up or down. 0.1 m/√s (3.2 m over 1000 s) took the robust graph's NEES from 68–230 to 5–20
+    # on the `paper` tuning flights for 2.5 % more ATE (BENCHMARKS.md, "The pose graph's step faults and its VIO")
+    vio_vertical_sigma_per_sqrt_s: float = Field(0.1, ge=0.0)
     tilt_sigma_rad: float = Field(0.01, gt=0.0)  # VIO gravity direction as an attitude factor per keyframe
     gps_sigma_scale: float = Field(1.0, gt=0.0)  # × eph/epv
     match_max_gap_s: float = Field(0.5, gt=0.0)  # a fix needs VIO poses within this much on both sides

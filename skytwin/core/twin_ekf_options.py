@@ -121,8 +121,15 @@ class TwinEkfOptions(StrictModel):
 #: 12 s, and a fault ends after 10 fixes inside the gate with a consistent summed NIS (PX4 and ArduPilot trust
 #: a source again after 10 s of passing innovations); the CUSUM need not run down, since after a hold the
 #: receiver's slow error has moved unobserved. No R floor: R is the receiver's own. A hold ends after 120 s at
-#: the latest (longer than the paper's 100-s faults).
+#: the latest (longer than the paper's 100-s faults). The twin is re-synchronised at this filter's height
+#: (`measurement_filter_height`), with the attitude process noise the twin's increments need (0.25 rad), a
+#: Markov share of the barometer's bias (1 m) and 0.05 m²/s of position noise in a hold: on the four `paper`
+#: tuning flights (seeds 0–3, offline, `benchmarks/twin_resync.py`) these took the mean ATE from 4.2 to 3.3 m
+#: and the NEES from 39 to 7 over the three that did not lose their VIO (BENCHMARKS.md, "What the twin is
+#: re-synchronised to, on tuning seeds"); 0.2 m²/s did as well there (3.2 m) but followed a synthetic step
+#: twice as far (`tests/fusion/test_twin_ekf.py`).
 MEASUREMENT_PROFILES: dict[str, dict] = {
     "gps_fixes": {"r_floor_m": 0.0, "window": 12, "recover_count": 10, "recover_on_window": True,
-                  "fault_q_position_m2_s": 0.01, "max_hold_s": 120.0},
+                  "fault_q_position_m2_s": 0.05, "max_hold_s": 120.0, "twin_resync": "measurement_filter_height",
+                  "q_attitude_sigma_rad": 0.25, "baro_bias_sigma_m": 1.0},
 }

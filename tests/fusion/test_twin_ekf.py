@@ -459,7 +459,7 @@ def test_a_markov_barometer_bias_makes_the_height_consistent() -> None:
     (1 m, τ 600 s: smaller and slower than the simulation's drift, as a filter's guess is) brings it down
     more than tenfold, without a worse height."""
     nees, rms = {}, {}
-    for name, options in (("walk", {}), ("markov", {"baro_bias_sigma_m": 1.0})):
+    for name, options in (("walk", {"baro_bias_sigma_m": None}), ("markov", {"baro_bias_sigma_m": 1.0})):
         errors, ratios = [], []
         for seed in (11, 12, 13, 14):
             flight = fly_fixes(seed=seed, faults=False, duration=150.0, baro_origin_m=312.0, takeoff_height_m=5.0,
