@@ -78,17 +78,12 @@ def one(job: tuple[Path, str, dict]) -> dict:
 
 
 def parse_variant(text: str) -> tuple[str, dict]:
-    import yaml
-
+    """`NAME:FIELD=VALUE,...` → (name, {field: value}), checked against PoseGraphOptions."""
+    from skytwin.app.cmd_twin_replay import parse_overrides
     from skytwin.fusion.options import PoseGraphOptions
 
     name, _, body = text.partition(":")
-    fields = {}
-    for item in filter(None, body.split(",")):
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--variant {text!r}: {item!r} is not FIELD=VALUE")
-        fields[key.strip()] = yaml.safe_load(value)
+    fields = parse_overrides([item for item in body.split(",") if item])
     PoseGraphOptions.model_validate(fields)
     return name, fields
 

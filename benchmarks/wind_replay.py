@@ -90,15 +90,11 @@ def scores(run: Path, outputs, t, w, cov) -> dict:
 
 
 def parse_variant(text: str) -> tuple[str, dict]:
-    import yaml
+    """`NAME:FIELD=VALUE,...` → (name, {field: value}), checked against WindFilterOptions."""
+    from skytwin.app.cmd_twin_replay import parse_overrides
 
     name, _, body = text.partition(":")
-    fields = {}
-    for item in filter(None, body.split(",")):
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--variant {text!r}: {item!r} is not FIELD=VALUE")
-        fields[key.strip()] = yaml.safe_load(value)
+    fields = parse_overrides([item for item in body.split(",") if item])
     WindFilterOptions.model_validate(fields)
     return name, fields
 
