@@ -79,7 +79,7 @@ def one(job: tuple[Path, str, dict]) -> dict:
 
 def parse_variant(text: str) -> tuple[str, dict]:
     """`NAME:FIELD=VALUE,...` → (name, {field: value}), checked against PoseGraphOptions."""
-    from skytwin.app.cmd_twin_replay import parse_overrides
+    from skytwin.core.config import parse_overrides
     from skytwin.fusion.options import PoseGraphOptions
 
     name, _, body = text.partition(":")

@@ -91,7 +91,7 @@ def scores(run: Path, outputs, t, w, cov) -> dict:
 
 def parse_variant(text: str) -> tuple[str, dict]:
     """`NAME:FIELD=VALUE,...` → (name, {field: value}), checked against WindFilterOptions."""
-    from skytwin.app.cmd_twin_replay import parse_overrides
+    from skytwin.core.config import parse_overrides
 
     name, _, body = text.partition(":")
     fields = parse_overrides([item for item in body.split(",") if item])

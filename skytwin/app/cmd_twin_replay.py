@@ -31,24 +31,6 @@ def add_subparser(sub) -> argparse.ArgumentParser:
     return r
 
 
-def parse_overrides(items: list[str]) -> dict:
-    """`FIELD=VALUE` strings → {field: value}; ConfigError naming the bad item."""
-    import yaml
-
-    from skytwin.core.errors import ConfigError
-
-    out = {}
-    for item in items:
-        field, sep, text = item.partition("=")
-        if not sep or not field.strip():
-            raise ConfigError(f"--set {item!r}: expected FIELD=VALUE, e.g. jump_sigma=5")
-        try:
-            out[field.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(f"--set {item!r}: {text!r} is not a YAML value") from None
-    return out
-
-
 def _value(metrics: dict, path: tuple[str, ...]):
     for key in path:
         if not isinstance(metrics, dict) or key not in metrics:
@@ -74,7 +56,7 @@ def comparison_table(flown: dict, replayed: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from skytwin.core.config import validate_merged
+    from skytwin.core.config import parse_overrides, validate_merged
     from skytwin.core.errors import DatasetError
     from skytwin.core.twin_ekf_options import TwinEkfOptions
     from skytwin.eval.evaluate import evaluate

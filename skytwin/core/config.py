@@ -120,3 +120,17 @@ def resolve_shipped(name_or_path: str | Path, folder: str, kind: str) -> tuple[P
     if not resource.is_file():
         raise ConfigError(f"{kind} {text!r}: no such {kind} (known: {', '.join(shipped_names(folder))}) or file")
     return Path(str(resource)), True
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """`FIELD=VALUE` strings → {field: value}; ConfigError naming the bad item."""
+    out = {}
+    for item in items:
+        field, sep, text = item.partition("=")
+        if not sep or not field.strip():
+            raise ConfigError(f"--set {item!r}: expected FIELD=VALUE, e.g. jump_sigma=5")
+        try:
+            out[field.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item!r}: {text!r} is not a YAML value") from None
+    return out
