@@ -419,13 +419,14 @@ class GpsVioGraph:
         """The size [m] a level shift must exceed to be a step's start (`step_jump_sigma`); inf while the track
         is too short to measure its own scatter."""
         scatter = self.jumps.shift_scatter()
-        if scatter is None or self.o.step_jump_sigma is None:
+        if scatter is None:
             return np.inf
         return max(self.o.step_jump_min_m, self.o.step_jump_sigma * scatter)
 
     def _look_for_step(self, t_f: float) -> None:
         """A refused fix or an alarm: a step's start in the last `STEP_LOOKBACK_S` (measured over a full span,
-        larger than the threshold, not back to an earlier level) opens a hold that waits for its undoing."""
+        larger than the threshold, away from the graph's estimate, not back to an earlier level) opens a hold that
+        waits for its undoing."""
         if self.open_step is not None or self.drift_armed_t is None or self.o.step_jump_sigma is None:
             return
         threshold = self._step_threshold()
