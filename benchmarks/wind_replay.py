@@ -4,7 +4,8 @@ For each `skytwin run` folder (a study's cells: STUDY/cells/*/seed_*/run) the tw
 `trajectories/gps_vo_imu_twin.inputs.npz` with the flight's own options (which reproduces its output exactly),
 and the wind filter (`skytwin.fusion.wind`) runs over the dataset's `imu0` and those outputs as in the
 flight: the specific force averaged between EKF outputs, the EKF's velocity, its velocity covariance and
-attitude, airborne from 0.5 m above the launch pad by the EKF's height. The rows: `as flown` (the flight's
+attitude, airborne as the loop decides it (`skytwin.flight.landing`: the EKF's height, and no touch-down seen
+from the setpoints the loop was given, which setpoint0 holds). The rows: `as flown` (the flight's
 own `metrics.json` figure, from the filter of the flight's commit), `default` (today's `WindFilterOptions`),
 and one per `--variant NAME:FIELD=VALUE,...` (e.g. `free_vertical:vertical_wind=estimated`).
 
@@ -27,7 +28,8 @@ import numpy as np
 from skytwin.core.measurements import ImuSample, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.eval.wind import window_edges, window_means
-from skytwin.flight.closed_loop import WIND_AIRBORNE_M, takeoff_height_m
+from skytwin.flight.closed_loop import takeoff_height_m
+from skytwin.flight.landing import TouchdownDetector
 from skytwin.flight.run import WIND_SCORED_ABOVE_PAD_M, wind_truth_score
 from skytwin.fusion.twin_ekf import TwinEkf, TwinStep
 from skytwin.fusion.wind import WindFilter, WindFilterOptions
@@ -53,9 +55,12 @@ def ekf_outputs(run: Path) -> tuple[list, list]:
 def wind_replay(run: Path, imu: list[ImuSample], outputs: list, velocity_cov: list, options: WindFilterOptions):
     """The wind filter over the flight's IMU and EKF outputs: (t, wind ENU, reported covariance) arrays."""
     nominal = load_nominal_params()
-    noise = EurocReader(run / "dataset").sensor_yaml("imu0")["accelerometer_noise_density"]
+    reader = EurocReader(run / "dataset")
+    noise = reader.sensor_yaml("imu0")["accelerometer_noise_density"]
     wind = WindFilter(nominal.drag_factor_kg_m / nominal.body.mass_kg, float(noise), options)
-    pad = takeoff_height_m()
+    touchdown = TouchdownDetector(takeoff_height_m())
+    setpoints = reader.setpoints()  # those the loop was given; at each output, the latest at or before it
+    setpoint_t = np.array([sp.t for sp in setpoints])
     marks = [PoseEstimate(o.t, np.zeros(3), np.array([1.0, 0, 0, 0])) for o in outputs]
     estimates, k = [], 0
     for item in merge_streams(imu, marks):
@@ -63,7 +68,9 @@ def wind_replay(run: Path, imu: list[ImuSample], outputs: list, velocity_cov: li
             wind.add_imu(item)
             continue
         out = outputs[k]
-        airborne = float(out.position_world[2]) - pad >= WIND_AIRBORNE_M
+        i = int(np.searchsorted(setpoint_t, out.t + 1e-9, side="right")) - 1
+        airborne = touchdown.airborne(setpoints[i] if i >= 0 else None, float(out.position_world[2]),
+                                      float(out.velocity_world[2]))
         estimates.append(wind.step(out.t, out.velocity_world, velocity_cov[k], out.quat_wxyz, airborne))
         k += 1
     return (np.array([e.t for e in estimates]), np.array([e.wind_world for e in estimates]),

@@ -92,12 +92,9 @@ from skytwin.core.errors import FusionError
 from skytwin.core.measurements import BaroSample, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.fix_jumps import LOOKBACKS_S as JUMP_LOOKBACKS_S
+from skytwin.fusion.fix_jumps import UNDO_FRACTION as CARRIED_UNDO_FRACTION
 from skytwin.fusion.fix_jumps import FixJumps
 from skytwin.fusion.gating import Cusum
-
-#: a jump undoes one the filter took in when their sum is within this fraction of the larger: a step's start and
-#: end are the same size, a slow fault's end and a later step need not be
-CARRIED_UNDO_FRACTION = 0.3
 
 
 @dataclass(frozen=True)

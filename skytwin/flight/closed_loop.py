@@ -9,8 +9,8 @@ physics step, in hook order:
   (`measurement`) → the twin loop (the twin's prediction for that time, over the signed MAVLink link in
   lock-step; the twin EKF) → the controller. The flight is closed on `gps_vo_imu_twin`, never on truth.
 - **wind** (each estimate): the wind filter (`skytwin.fusion.wind`: the twin's nominal drag against the IMU's
-  specific force, at the EKF's velocity and attitude) → `wind.csv`; once a second (on whole simulation
-  seconds) WIND_COV to the twin over the link.
+  specific force, at the EKF's velocity and attitude; airborne by `skytwin.flight.landing`) → `wind.csv`;
+  once a second (on whole simulation seconds) WIND_COV to the twin over the link.
 - **mag, baro, GPS**: recorded; the magnetometer and GPS also go to the online estimator, the barometer's
   samples to the twin EKF (those since its previous step, at each estimate).
 - **camera** (20 Hz): the frame is rendered now and delivered one camera period later (the renderer's
@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.core.errors import SkytwinError
-from skytwin.core.measurements import ImuSample, PoseEstimate
+from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
 from skytwin.core.scenario import Scenario
+from skytwin.flight.landing import TouchdownDetector
 
 log = logging.getLogger(__name__)
 LAUNCH_PAD_HEIGHT_M = 0.0  #: ENU height of the ground where the vehicle takes off (the playground's ground)
-WIND_AIRBORNE_M = 0.5  #: the wind filter updates only this far above the launch pad [m, the EKF's height]
 WIND_LINK_PERIOD_S = 1.0  #: WIND_COV to the twin once per this many simulation seconds
 ROWS = ("t", "truth", "z", "ekf", "status", "twin", "setpoint")
 
@@ -246,6 +246,8 @@ class ClosedLoop:
         self.wind = wind_filter(self.rig)
         self.wind_estimates: list = []
         self.pad_height_m = takeoff_height_m()
+        self.touchdown = TouchdownDetector(self.pad_height_m)  #: when the wind filter may read the drag
+        self.setpoint: Setpoint | None = None  #: the latest setpoint the twin was given
         self.baseline = SetpointPredictor()
         self.ekf_options = ekf_options
         self.loop = TwinLoop({"twin": self.twin_process.twin, "setpoint": self.baseline},
@@ -295,6 +297,7 @@ class ClosedLoop:
 
     def on_setpoint(self, t: float, d) -> None:
         setpoint = self.rig.trajectory.setpoint(t)
+        self.setpoint = setpoint
         self.loop.twin.update_setpoint(setpoint)
         self.baseline.update_setpoint(setpoint)
 
@@ -343,7 +346,7 @@ class ClosedLoop:
     def _wind(self, t: float, out: PoseEstimate) -> None:
         """The wind filter at the EKF's output (velocity, its covariance, attitude); WIND_COV when due."""
         ekf = self.loop.ekf
-        airborne = float(out.position_world[2]) - self.pad_height_m >= WIND_AIRBORNE_M
+        airborne = self.touchdown.airborne(self.setpoint, float(out.position_world[2]), float(out.velocity_world[2]))
         wind = self.wind.step(t, out.velocity_world, ekf.P[3:6, 3:6], out.quat_wxyz, airborne)
         self.wind_estimates.append(wind)
         if abs(t / WIND_LINK_PERIOD_S - round(t / WIND_LINK_PERIOD_S)) < 1e-6:

@@ -7,7 +7,8 @@
 - `error_over_time.png`, `NAME_sigma.png`: error and covariance over time (Fig. 14/15, `skytwin.eval.plots`);
 - `fig16_faults.png`: east error of the multimodal methods through the GPS fault windows (Fig. 16);
 - `flight_loop.png`: the closed loop: error of the estimate the controller flew on;
-- `wind.png`: the wind estimate's east and north components with ±2σ against the truth (`truth/wind.csv`);
+- `wind.png`: the wind estimate's east and north components with ±2σ against the truth
+  (`truth/wind.csv`), the scored windows shaded;
 - `frames.png`: sample RGB and depth frames from the recorded dataset.
 """
 
@@ -151,8 +152,9 @@ def flight_loop(path: Path, flight, windows) -> Path:
     return _finish(fig, ax, path, "position error [m]", "The closed loop during the flight")
 
 
-def wind_figure(path: Path, estimate, truth, after_s: float) -> Path:
-    """East and north wind [m/s]: the estimate with its ±2σ band, the truth (None: not in the dataset)."""
+def wind_figure(path: Path, estimate, truth, scored: list[tuple[float, float]]) -> Path:
+    """East and north wind [m/s]: the estimate with its ±2σ band, the truth (None: not in the dataset) and
+    the spans the score covers (`scored`: (start, end) [s], shaded)."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
     for k, (ax, name) in enumerate(zip(axes, ("east", "north"), strict=True)):
@@ -162,8 +164,8 @@ def wind_figure(path: Path, estimate, truth, after_s: float) -> Path:
         ax.plot(estimate.t, estimate.wind_world[:, k], color="tab:blue", lw=1.0, label="estimate (wind.csv)")
         if truth is not None:
             ax.plot(truth.t, truth.wind_world[:, k], color="k", lw=0.6, alpha=0.8, label="truth (truth/wind.csv)")
-        if after_s < estimate.t[-1]:
-            ax.axvline(after_s, color="gray", ls="--", lw=0.8, label="scored from here" if k == 0 else None)
+        for i, (a, b) in enumerate(scored):
+            ax.axvspan(a, b, color="tab:green", alpha=0.07, lw=0, label="scored windows" if i == 0 else None)
         shown = estimate.wind_world[estimate.t >= estimate.t[0] + 2.0, k]  # past the filter's wide first prior
         shown = np.concatenate([shown, truth.wind_world[:, k]]) if truth is not None else shown
         if shown.size:
@@ -189,7 +191,7 @@ def wind_text(metrics: dict, has_truth: bool) -> str:
     rmse = w.get("rmse_h_10s_m_s")
     score = "n/a (the flight is too short)" if rmse is None else f"{rmse:.3f} m/s"
     return text + (f"Horizontal RMSE of the {WINDOW_S:g}-s window means after {AFTER_S:g} s: {score} over "
-                   f"{w.get('n_windows', 0)} window(s).")
+                   f"{w.get('n_windows', 0)} window(s), those flown throughout (shaded in the figure).")
 
 
 def _finish(fig, ax, path: Path, ylabel: str, title: str) -> Path:
@@ -333,13 +335,16 @@ def lifecycle_section(out: Path, metrics: dict) -> list[str]:
 
 
 def _wind_section(out: Path, dataset: Path, metrics: dict, figs: Path) -> tuple[str, str, Path | None]:
-    from skytwin.eval.wind import AFTER_S
+    from skytwin.flight.run import wind_scored_spans
     from skytwin.io.truth import TruthReader
     from skytwin.io.wind_csv import read_wind_csv
 
     estimate = read_wind_csv(out / "trajectories" / "wind.csv")
     truth = TruthReader(dataset).wind()
-    figure = wind_figure(figs / "wind.png", estimate, truth, AFTER_S) if len(estimate.t) else None
+    if not len(estimate.t):
+        return "Wind from the twin", wind_text(metrics, truth is not None), None
+    scored = wind_scored_spans(estimate.t, estimate.wind_world, dataset)
+    figure = wind_figure(figs / "wind.png", estimate, truth, scored)
     return "Wind from the twin", wind_text(metrics, truth is not None), figure
 
 

@@ -268,14 +268,30 @@ def wind_truth_score(t: np.ndarray, wind_world: np.ndarray, dataset: Path) -> di
     from skytwin.eval.wind import wind_rmse_h
     from skytwin.io.truth import TruthReader
 
-    reader = TruthReader(dataset)
-    truth = reader.wind()
+    truth = TruthReader(dataset).wind()
     if truth is None:
         return {"rmse_h_10s_m_s": None, "n_windows": 0}
-    state = reader.groundtruth()
+    return wind_rmse_h(t, wind_world, truth.t, truth.wind_world, in_flight=truth_in_flight(dataset))
+
+
+def wind_scored_spans(t: np.ndarray, wind_world: np.ndarray, dataset: Path) -> list[tuple[float, float]]:
+    """The (start, end) spans [s] `wind_truth_score` scores ([] without wind truth), for the report's figure."""
+    from skytwin.eval.wind import scored_spans, scored_windows
+    from skytwin.io.truth import TruthReader
+
+    truth = TruthReader(dataset).wind()
+    if truth is None:
+        return []
+    return scored_spans(*scored_windows(t, wind_world, truth.t, truth.wind_world, in_flight=truth_in_flight(dataset)))
+
+
+def truth_in_flight(dataset: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], flags): the truth's height WIND_SCORED_ABOVE_PAD_M above its first (the launch pad's)."""
+    from skytwin.io.truth import TruthReader
+
+    state = TruthReader(dataset).groundtruth()
     height = state.position_world[:, 2]
-    airborne = height - height[0] >= WIND_SCORED_ABOVE_PAD_M
-    return wind_rmse_h(t, wind_world, truth.t, truth.wind_world, in_flight=(state.t, airborne))
+    return state.t, height - height[0] >= WIND_SCORED_ABOVE_PAD_M
 
 
 def vio_calibration_score(flight) -> dict:

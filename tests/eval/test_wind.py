@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skytwin.eval.wind import wind_rmse_h, window_edges
+from skytwin.eval.wind import scored_spans, scored_windows, wind_rmse_h, window_edges
 
 
 def test_a_constant_offset_is_scored_exactly_over_the_complete_windows() -> None:
@@ -36,3 +36,13 @@ def test_only_the_windows_flown_throughout_are_scored() -> None:
     airborne = t < 65.0
     assert wind_rmse_h(t, est, t, truth)["n_windows"] == 4  # [30, 40) … [60, 70)
     assert wind_rmse_h(t, est, t, truth, in_flight=(t, airborne)) == {"rmse_h_10s_m_s": 0.0, "n_windows": 3}
+
+
+def test_the_scored_windows_merge_into_the_spans_a_figure_shades() -> None:
+    t = np.arange(0.0, 100.0, 0.1)
+    truth = np.tile([2.0, -1.0, 0.0], (len(t), 1))
+    airborne = (t < 52.0) | (t >= 60.0) & (t < 85.0)  # a touch-and-go at 52-60 s, landed at 85 s
+    edges, ok = scored_windows(t, truth, t, truth, in_flight=(t, airborne))
+    assert list(ok) == [True, True, False, True, True, False]  # [30, 40) … [80, 90); [90, 100) is incomplete
+    assert scored_spans(edges, ok) == [(30.0, 50.0), (60.0, 80.0)]
+    assert scored_spans(*scored_windows(t[:250], truth[:250], t, truth)) == []
