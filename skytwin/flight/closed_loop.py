@@ -36,7 +36,7 @@ import numpy as np
 from skytwin.core.errors import SkytwinError
 from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
 from skytwin.core.scenario import Scenario
-from skytwin.flight.landing import TouchdownDetector
+from skytwin.flight.landing import StrikeDetector, TouchdownDetector
 
 log = logging.getLogger(__name__)
 LAUNCH_PAD_HEIGHT_M = 0.0  #: ENU height of the ground where the vehicle takes off (the playground's ground)
@@ -93,6 +93,7 @@ class FlightRecord:
     #: the twin EKF's inputs per step and its options (JSON), for `skytwin twin replay`
     ekf_inputs: list = field(default_factory=list)
     ekf_options_json: str = "{}"
+    ground_strikes: list = field(default_factory=list)  #: `GroundStrike`s in flight (`skytwin.flight.landing`)
 
 
 MEASUREMENTS = ("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes")
@@ -247,6 +248,8 @@ class ClosedLoop:
         self.wind_estimates: list = []
         self.pad_height_m = takeoff_height_m()
         self.touchdown = TouchdownDetector(self.pad_height_m)  #: when the wind filter may read the drag
+        self.strikes = StrikeDetector()  #: impacts in flight, from the IMU (a diagnostic)
+        self.ekf_height_m = float("nan")  #: the twin EKF's latest height above the pad [m]
         self.setpoint: Setpoint | None = None  #: the latest setpoint the twin was given
         self.baseline = SetpointPredictor()
         self.ekf_options = ekf_options
@@ -294,6 +297,10 @@ class ClosedLoop:
         self.estimator.add_imu(sample)
         self.wind.add_imu(sample)
         self.loop.twin.update_imu(sample)
+        strike = self.strikes.add(t, sample.accel_m_s2, self.touchdown.near_ground(self.setpoint), self.ekf_height_m)
+        if strike is not None:
+            log.warning("closed loop: a ground strike at t=%.2f s (an IMU shock of %.0f m/s²) with the twin EKF "
+                        "%.1f m above the pad: its height was that far off", t, strike.shock_m_s2, strike.ekf_height_m)
 
     def on_setpoint(self, t: float, d) -> None:
         setpoint = self.rig.trajectory.setpoint(t)
@@ -346,6 +353,7 @@ class ClosedLoop:
     def _wind(self, t: float, out: PoseEstimate) -> None:
         """The wind filter at the EKF's output (velocity, its covariance, attitude); WIND_COV when due."""
         ekf = self.loop.ekf
+        self.ekf_height_m = float(out.position_world[2]) - self.pad_height_m
         airborne = self.touchdown.airborne(self.setpoint, float(out.position_world[2]), float(out.velocity_world[2]))
         wind = self.wind.step(t, out.velocity_world, ekf.P[3:6, 3:6], out.quat_wxyz, airborne)
         self.wind_estimates.append(wind)
@@ -386,7 +394,8 @@ class ClosedLoop:
                             arr["setpoint"], self.twin_estimates, online, self.rig.wind_mean_m_s,
                             self.rig.truth_params_differ, wall_s, self.armed_at_s, link,
                             list(self.loop.ekf.records), self.samples.frames if self.samples else [],
-                            self.wind_estimates, self.loop.ekf.inputs, self.ekf_options.model_dump_json())
+                            self.wind_estimates, self.loop.ekf.inputs, self.ekf_options.model_dump_json(),
+                            list(self.strikes.strikes))
 
 
 def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,

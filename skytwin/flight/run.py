@@ -363,10 +363,15 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
                 "flight_measurement_rmse_m": round(_rms_finite(flight.measurement - flight.truth), 3),
                 "twin_prediction_rmse_m": round(predictors["twin"], 3),
                 "setpoint_prediction_rmse_m": round(predictors["setpoint"], 3),
-                "vio_keyframes": len(flight.online.vio_keyframes), "dataset": options.dataset}
+                "vio_keyframes": len(flight.online.vio_keyframes), "dataset": options.dataset,
+                "ground_strikes": "; ".join(f"{g.t:.1f} s (an IMU shock of {g.shock_m_s2:.0f} m/s², the twin EKF "
+                                            f"{g.ekf_height_m:.1f} m above the pad)"
+                                            for g in flight.ground_strikes) or "none"}
     summary = {"control": "gps_vo_imu_twin", "ekf_measurement": options.measurement,
                "armed_at_s": round(float(flight.armed_at_s), 3),
-               "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE}
+               "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE,
+               "ground_strikes": [{"t_s": round(g.t, 3), "shock_m_s2": round(g.shock_m_s2, 1),
+                                   "ekf_height_above_pad_m": round(g.ekf_height_m, 2)} for g in flight.ground_strikes]}
     return settings, summary
 
 
