@@ -13,7 +13,8 @@ closed-loop flight per seed, and per scenario label gives, over the seeds:
   p̂(t+h) − p̂(t) from its trajectory file, scored the same way against the truth. It is what a predictor that
   knew the estimate's future exactly would score: the change of the estimate's own error over h (fix updates
   the vehicle then flies out) is in every predictor's score, and no predictor starting from p̂(t) foresees it;
-- wind (`wind.rmse_h_10s_m_s`).
+- wind (`wind.rmse_h_10s_m_s`);
+- ground strikes in flight (`scenario.flight.ground_strikes`; "—" for flights recorded before it existed).
 
 A ratio target is met when the upper end of the Student-t 95 % CI of the per-seed ratios is within it (the
 issues' rule); an absolute target likewise on the per-seed values. Under 3 seeds nothing is called met.
@@ -95,6 +96,8 @@ def per_seed(metrics: dict, run: Path | None = None) -> dict[str, float | None]:
         row[f"prediction {h} s: the estimate's own later displacement [m] (non-causal)"] = \
             estimate_own_displacement_rms(run, float(h)) if run is not None else None
     row["wind, horizontal RMSE of 10-s means [m/s]"] = _get(metrics, "wind", "rmse_h_10s_m_s")
+    strikes = _get(metrics, "scenario", "flight", "ground_strikes")  # None: flown before strikes were recorded
+    row["ground strikes in flight"] = None if strikes is None else float(len(strikes))
     return row
 
 
