@@ -69,6 +69,9 @@ state added at the first sample (b = altitude − p̂_z then, with its covarianc
 barometer is zeroed where the filter then stands) and started again after `baro_reset_s` outside its gate.
 It is the height's reference between fixes and through every horizontal fault, so the height no longer
 rides on the VIO's vertical velocity, and the receiver's vertical bias becomes observable against it.
+A `GroundContact` among the step's samples (a ground strike in flight) is a height measurement, ungated
+(`ground_contact_sigma_m`): the strike says the height was wrong, by however far; the barometer's bias takes
+up the correction through its correlation with the height.
 Velocity and attitude come from the VIO side, which the GPS faults do not touch; they are used even
 when the position is rejected, so the loop keeps seeing the real motion. If one of them fails its gate,
 the twin is the suspect: with `reanchor_on_gate` the block is taken from the measurement.
@@ -89,7 +92,7 @@ from scipy.stats import chi2
 
 from skytwin.core.atmosphere import isa_altitude_m
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import BaroSample, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.fix_jumps import LOOKBACKS_S as JUMP_LOOKBACKS_S
 from skytwin.fusion.fix_jumps import UNDO_FRACTION as CARRIED_UNDO_FRACTION
@@ -232,7 +235,7 @@ class TwinEkf:
         self.history: deque[tuple] = deque(maxlen=self.options.history)
         self._replaying = False
         self._velocity_body: np.ndarray | None = None
-        self._baro: tuple[BaroSample, ...] = ()
+        self._baro: tuple[BaroSample | GroundContact, ...] = ()  #: this step's height samples
         self.last_velocity_t = -np.inf  #: last time a velocity measurement was used [s]
         self.fault_since = np.inf
         self.gated_since: float | None = None
@@ -406,7 +409,7 @@ class TwinEkf:
         """One estimate time: propagate with the twin to z.t (or `t` without a measurement), update, output.
 
         `baro` are the barometer samples since the previous step (module docstring; ignored unless
-        `options.baro`).
+        `options.baro`), and any `GroundContact` since then (`ground_contact_sigma_m`).
 
         `velocity_body` [m/s, FLU] is a body-frame velocity measurement (a VIO's v_b = R_vioᵀ·v_vio does not
         depend on the VIO's yaw or origin, so it needs no VIO → ENU alignment); it is used when `z` has no
@@ -414,7 +417,7 @@ class TwinEkf:
         self._velocity_body = None if velocity_body is None else np.asarray(velocity_body, dtype=float)
         if self.record_inputs:
             self.inputs.append((z, twin, t, None if velocity_body is None else self._velocity_body.copy(), tuple(baro)))
-        self._baro = tuple(baro) if self.options.baro else ()
+        self._baro = tuple(b for b in baro if self.options.baro or isinstance(b, GroundContact))
         if self.t is None:
             if z is None:
                 raise FusionError("twin EKF: the first step needs a measurement")
@@ -527,12 +530,31 @@ class TwinEkf:
             self._height(z)  # a replay drops the horizontal fixes; the height is not under that lifecycle
 
     def _baro_update(self, rec: TwinEkfRecord) -> None:
-        """This step's barometer samples (module docstring): add the height states at the first, then update."""
-        if not self._baro:
-            return
+        """This step's height samples: the barometer's, then a ground contact's."""
+        pressures = [s for s in self._baro if isinstance(s, BaroSample)]
+        contacts = [s for s in self._baro if isinstance(s, GroundContact)]
+        if pressures:
+            self._pressure_update(pressures, rec)
+        if contacts and self.options.ground_contact_sigma_m is not None:
+            self._contact_update(contacts[-1], rec)
+
+    def _contact_update(self, contact: GroundContact, rec: TwinEkfRecord) -> None:
+        """A ground strike: the height at its time is the ground's (± `ground_contact_sigma_m`), ungated, since
+        the strike itself says the filter's height was wrong. Through the height's correlation with the
+        barometer's bias, the bias takes the correction too, so the barometer does not pull the height back."""
+        lag = self.t - float(contact.t)
+        H = np.zeros((1, self.n))
+        H[0, 2], H[0, 5] = 1.0, -lag
+        nu = np.array([float(contact.height_m) - (self.p[2] - lag * self.v[2])])
+        self._update(nu, H, np.array([[self.options.ground_contact_sigma_m ** 2]]))
+        rec.reason = "; ".join(r for r in (rec.reason, f"ground strike at {contact.t:.2f} s: the height was "
+                                                        f"{-float(nu[0]):.1f} m above the ground") if r)
+
+    def _pressure_update(self, samples: list[BaroSample], rec: TwinEkfRecord) -> None:
+        """The barometer samples (module docstring): add the height states at the first, then update."""
         o = self.options
-        altitude = float(np.mean(isa_altitude_m([s.pressure_pa for s in self._baro])))
-        lag = self.t - float(np.mean([s.t for s in self._baro]))  # the samples' mean time is this much earlier
+        altitude = float(np.mean(isa_altitude_m([s.pressure_pa for s in samples])))
+        lag = self.t - float(np.mean([s.t for s in samples]))  # the samples' mean time is this much earlier
         height = self.p[2] - lag * self.v[2]  # the filter's height at the samples' mean time
         Rm = np.array([[o.baro_sigma_m ** 2]])
         first = self.ib is None

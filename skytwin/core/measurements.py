@@ -130,6 +130,15 @@ class BaroSample:
 
 
 @dataclass(frozen=True)
+class GroundContact:
+    """The body struck the ground at `t` [s] (an IMU shock in flight): its ENU height then [m] is the ground's
+    there plus its rest height. The playground is flat at the launch pad's height, so that is the pad's."""
+
+    t: float
+    height_m: float
+
+
+@dataclass(frozen=True)
 class RgbdFrame:
     """What a real RGB-D camera delivers: colour and aligned depth, nothing more.
 

@@ -108,6 +108,9 @@ class TwinEkfOptions(StrictModel):
     baro_bias_tau_s: float = Field(600.0, gt=0.0)
     #: the baro bias is started again (from the current height) after this long [s] outside its gate
     baro_reset_s: float = Field(10.0, gt=0.0)
+    #: a ground strike in flight (`GroundContact`) is a height measurement of this σ [m], taken ungated: the
+    #: height was that far off (a drifting barometer); None = ignored
+    ground_contact_sigma_m: float | None = Field(0.3, gt=0.0)
     #: the VIO's vertical velocity error, a first-order Markov state added with the barometer (a VIO-class
     #: guess: a few cm/s that wander over minutes)
     vio_vertical_velocity_bias_sigma_m_s: float = Field(0.05, gt=0.0)

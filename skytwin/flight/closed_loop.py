@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.core.errors import SkytwinError
-from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
+from skytwin.core.measurements import GroundContact, ImuSample, PoseEstimate, Setpoint
 from skytwin.core.scenario import Scenario
 from skytwin.flight.landing import StrikeDetector, TouchdownDetector
 
@@ -263,7 +263,7 @@ class ClosedLoop:
         self._carrier_switched = False  #: the raw fixes travel with the naive graph (the robust one failed)
         self.twin_estimates: list[PoseEstimate] = []
         self.samples = None
-        self.baro: list = []  #: barometer samples since the twin EKF's previous step
+        self.baro: list = []  #: barometer samples (and ground contacts) since the twin EKF's previous step
 
     def wire(self, bar) -> None:
         from skytwin.flight.sinks import DatasetSink, SampleFrames, StreamSink
@@ -298,9 +298,10 @@ class ClosedLoop:
         self.wind.add_imu(sample)
         self.loop.twin.update_imu(sample)
         strike = self.strikes.add(t, sample.accel_m_s2, self.touchdown.near_ground(self.setpoint), self.ekf_height_m)
-        if strike is not None:
+        if strike is not None:  # the twin EKF takes it as a height measurement (`ground_contact_sigma_m`)
             log.warning("closed loop: a ground strike at t=%.2f s (an IMU shock of %.0f m/s²) with the twin EKF "
                         "%.1f m above the pad: its height was that far off", t, strike.shock_m_s2, strike.ekf_height_m)
+            self.baro.append(GroundContact(float(t), self.pad_height_m))
 
     def on_setpoint(self, t: float, d) -> None:
         setpoint = self.rig.trajectory.setpoint(t)

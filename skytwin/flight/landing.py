@@ -13,8 +13,11 @@ mission commands a climb. Inputs are the autopilot's own: its setpoint and its E
 Ground strike. An impact shows in the accelerometer as a deviation from the specific force's recent mean that
 free flight never produces: over 240 s of a `paper` flight the largest deviation from the 0.1-s mean was
 0.8 m/s², a touch-down at 0.5 m/s gives 14 m/s², and a strike at flying speed 58-78 m/s². A shock above
-STRIKE_M_S2 outside the final descent is a ground (or obstacle) strike. It is reported, not acted on: it is
-what an EKF whose height is metres too high (a barometer drifting 3 m) flies the vehicle into.
+STRIKE_M_S2 outside the final descent is a ground (or obstacle) strike: what an EKF whose height is metres too
+high (a barometer drifting 3 m) flies the vehicle into. The loop reports it and hands it to the twin EKF as a
+height measurement (`GroundContact`: the body is on the ground, the flat playground's at the pad's height). If
+it was an obstacle above the ground instead, the EKF's height goes too low and the vehicle climbs: the error
+is then on the safe side.
 """
 
 from __future__ import annotations

@@ -10,6 +10,7 @@ Arrays (N steps; NaN where a step had no such input, `has_*` saying which):
     step_t (N) · has_z, z_t, z_p (N×3), z_q (N×4), z_cov (N×6×6), has_z_v, z_v, z_status
     has_twin, pred_* (as z_*), has_base, base_* (as z_*) · has_vb, vb (N×3)
     baro_count (N), baro_t, baro_p, baro_temp (M samples in step order)
+    contact_count (N), contact_t, contact_h (ground contacts in step order; absent in older recordings)
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.core.errors import DatasetError
-from skytwin.core.measurements import BaroSample, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
 
 #: one recorded step, as `TwinEkf.step` takes it: (measurement, twin, t, body velocity, barometer samples); `twin`
 #: is anything with `prediction` and `base` when written (a `TwinStep`), a (prediction, base) pair when read
@@ -67,10 +68,14 @@ def write_ekf_inputs(path: str | Path, steps: list[Step], options_json: str) -> 
               "has_twin": np.array([s[1] is not None for s in steps], dtype=bool),
               "has_vb": np.array([s[3] is not None for s in steps], dtype=bool),
               "vb": np.array([np.full(3, np.nan) if s[3] is None else s[3] for s in steps]).reshape(-1, 3),
-              "baro_count": np.array([len(s[4]) for s in steps], dtype=np.int64)}
-    samples = [b for s in steps for b in s[4]]
+              "baro_count": np.array([sum(isinstance(b, BaroSample) for b in s[4]) for s in steps], dtype=np.int64),
+              "contact_count": np.array([sum(isinstance(b, GroundContact) for b in s[4]) for s in steps],
+                                        dtype=np.int64)}
+    samples = [b for s in steps for b in s[4] if isinstance(b, BaroSample)]
+    contacts = [b for s in steps for b in s[4] if isinstance(b, GroundContact)]
     arrays.update(baro_t=np.array([b.t for b in samples]), baro_p=np.array([b.pressure_pa for b in samples]),
-                  baro_temp=np.array([b.temperature_c for b in samples]))
+                  baro_temp=np.array([b.temperature_c for b in samples]),
+                  contact_t=np.array([c.t for c in contacts]), contact_h=np.array([c.height_m for c in contacts]))
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
     write_bytes_atomic(path, buffer.getvalue())
@@ -87,12 +92,17 @@ def read_ekf_inputs(path: str | Path) -> tuple[list[Step], dict]:
             counts = data["baro_count"]
             baro = [BaroSample(float(t), float(p), float(c))
                     for t, p, c in zip(data["baro_t"], data["baro_p"], data["baro_temp"], strict=True)]
+            contact_counts = data["contact_count"] if "contact_count" in data else np.zeros(len(counts), int)
+            contacts = [GroundContact(float(t), float(h)) for t, h in
+                        zip(data["contact_t"], data["contact_h"], strict=True)] if "contact_t" in data else []
     except (OSError, KeyError, ValueError) as error:
         raise DatasetError(f"{path}: not a twin EKF input recording ({error})") from None
-    steps, start = [], 0
-    for i, count in enumerate(counts.tolist()):
+    steps, start, start_contact = [], 0, 0
+    for i, (count, n_contacts) in enumerate(zip(counts.tolist(), contact_counts.tolist(), strict=True)):
         twin = (predictions[i], bases[i]) if has_twin[i] else None
+        samples = (*baro[start:start + count], *contacts[start_contact:start_contact + n_contacts])
         steps.append((measurements[i], twin, None if np.isnan(step_t[i]) else float(step_t[i]),
-                      vb[i].copy() if has_vb[i] else None, tuple(baro[start:start + count])))
+                      vb[i].copy() if has_vb[i] else None, samples))
         start += count
+        start_contact += n_contacts
     return steps, options

@@ -16,7 +16,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from skytwin.core.atmosphere import isa_pressure_pa
-from skytwin.core.measurements import BaroSample, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
 from skytwin.core.twin_ekf_options import MEASUREMENT_PROFILES
 from skytwin.fusion.twin_ekf import TwinEkf, TwinEkfOptions, TwinStep, markov_q, paper_position_r, records_csv_text
 
@@ -216,13 +216,16 @@ def test_body_frame_velocity_measurement() -> None:
 def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
               slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1],
               vertical_velocity_bias: float = 0.0, baro_origin_m: float | None = None,
-              velocity_error: tuple[float, float, tuple] | None = None, **overrides):
+              velocity_error: tuple[float, float, tuple] | None = None,
+              baro_ramp: tuple[float, float, float] | None = None, contact_at: float | None = None, **overrides):
     """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
     GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
     share and τ, not the filter's defaults) plus white noise plus the paper's faults. With `baro_origin_m`, five
     barometer samples per step at that site altitude: ISA pressure with its own drift (1.3 m, τ 300 s) and
     white noise (0.1 m), not the filter's figures. `velocity_error` (t_start, t_end, ENU m/s) adds a velocity
-    error to the VIO's over that span (a failing VIO)."""
+    error to the VIO's over that span (a failing VIO). `baro_ramp` (t_start, t_end, metres) adds a barometer
+    error growing to that over the span (a drift beyond the filter's model); `contact_at` [s] hands the filter a
+    `GroundContact` at the true height then (a ground strike, where the body is on the ground)."""
     rng = np.random.default_rng(seed)
     rate, dt = 10.0, 0.1
     phi = np.exp(-1.0 / tau_s)
@@ -242,6 +245,9 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             for j in range(4, -1, -1):
                 baro_drift = baro_phi * baro_drift + 1.3 * np.sqrt(1 - baro_phi ** 2) * rng.standard_normal()
                 height = truth(t - 0.02 * j)[0][2] + baro_drift + 0.1 * rng.standard_normal()
+                if baro_ramp is not None:
+                    height += baro_ramp[2] * float(np.clip((t - 0.02 * j - baro_ramp[0])
+                                                           / (baro_ramp[1] - baro_ramp[0]), 0.0, 1.0))
                 baro.append(BaroSample(t - 0.02 * j, float(isa_pressure_pa(baro_origin_m + height))))
         position, cov = np.full(3, np.nan), np.full((6, 6), np.nan)
         cov[3:, 3:] = np.eye(3) * 1e-4
@@ -270,6 +276,8 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             wrong = np.asarray(velocity_error[2], dtype=float)
         vb = Rotation.from_euler("z", yaw).inv().apply(v + 0.05 * rng.standard_normal(3) + wrong
                                                        + [0.0, 0.0, vertical_velocity_bias])
+        if contact_at is not None and abs(t - contact_at) < 0.5 * dt:
+            baro.append(GroundContact(t - 0.03, float(truth(t - 0.03)[0][2])))
         out = ekf.step(z, twin, velocity_body=vb, baro=tuple(baro))
         ts.append(t)
         err.append(float(np.linalg.norm(out.position_world - p)))
@@ -488,3 +496,20 @@ def test_the_barometer_bias_restarts_after_a_jump() -> None:
     reasons = [r.reason for r in ekf.records if "baro" in r.reason]
     assert len(reasons) == 1 and "bias started again" in reasons[0]
     assert ekf.records[-1].nis_baro < 1.0 and abs(ekf.p[2]) < 1.0
+
+
+def test_a_ground_strike_takes_the_barometers_drift_out_of_the_height() -> None:
+    """The barometer drifts (its own 1.3-m process, and 3 m more over 60-160 s, beyond the filter's model; the
+    receiver's vertical is too poor to tell): the height follows it, 3 m high before the strike at 180 s. The
+    strike says where the body is; the height returns, and stays, since the barometer's bias takes the
+    correction too. Ignored (None), the height stays about 3 m off."""
+    kwargs = dict(seed=3, faults=False, duration=240.0, baro_origin_m=312.0, baro_ramp=(60.0, 160.0, 3.0),
+                  contact_at=180.0)
+    ts, _err, _fix_err, ekf = fly_fixes(**kwargs)
+    _ts, _err2, _fix_err2, ignored = fly_fixes(**kwargs, ground_contact_sigma_m=None)
+    height = np.array(ekf.height_errors)
+    before = height[(ts > 170.0) & (ts < 180.0)]
+    assert before.mean() > 2.0 and np.array(ignored.height_errors)[ts > 200.0].mean() > 2.0
+    assert np.abs(height[(ts > 181.0) & (ts < 190.0)]).max() < 0.8
+    assert np.abs(height[ts > 200.0]).mean() < 0.8  # the barometer does not pull it back
+    assert any("ground strike at 179.97 s" in r.reason for r in ekf.records)

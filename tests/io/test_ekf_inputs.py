@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skytwin.core.errors import DatasetError
-from skytwin.core.measurements import BaroSample, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
 from skytwin.fusion.twin_ekf import TwinStep
 from skytwin.io.ekf_inputs import read_ekf_inputs, write_ekf_inputs
 
@@ -21,7 +21,8 @@ def test_a_round_trip_keeps_values_and_absences(tmp_path) -> None:
     steps = [(_pose(0.1), None, None, None, ()),
              (_pose(0.2, velocity=False, status="twin_fault"), TwinStep(_pose(0.2), None), None,
               np.array([1.0, 2.0, 3.0]), (BaroSample(0.15, 101000.0, 12.0), BaroSample(0.19, 100999.5))),
-             (None, TwinStep(_pose(0.3), _pose(0.2)), 0.3, None, (BaroSample(0.25, 100998.0),))]
+             (None, TwinStep(_pose(0.3), _pose(0.2)), 0.3, None, (BaroSample(0.25, 100998.0),
+                                                                    GroundContact(0.27, 0.02)))]
     path = tmp_path / "x.inputs.npz"
     write_ekf_inputs(path, steps, '{"gate_p": 0.99}')
     back, options = read_ekf_inputs(path)
@@ -45,3 +46,13 @@ def test_not_a_recording(tmp_path) -> None:
     bad.write_bytes(b"not an archive")
     with pytest.raises(DatasetError, match="not a twin EKF input recording"):
         read_ekf_inputs(bad)
+
+
+def test_a_recording_from_before_ground_contacts_reads(tmp_path) -> None:
+    path = tmp_path / "old.inputs.npz"
+    write_ekf_inputs(path, [(_pose(0.1), None, None, None, (BaroSample(0.05, 101000.0),))], "{}")
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if not k.startswith("contact_")}
+    np.savez_compressed(path, **arrays)
+    (step,), _ = read_ekf_inputs(path)
+    assert step[4] == (BaroSample(0.05, 101000.0),)
