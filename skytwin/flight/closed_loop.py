@@ -248,7 +248,7 @@ class ClosedLoop:
         self.wind_estimates: list = []
         self.pad_height_m = takeoff_height_m()
         self.touchdown = TouchdownDetector(self.pad_height_m)  #: when the wind filter may read the drag
-        self.strikes = StrikeDetector()  #: impacts in flight, from the IMU (a diagnostic)
+        self.strikes = StrikeDetector()  #: impacts in flight, from the IMU (reported; `GroundContact`s)
         self.ekf_height_m = float("nan")  #: the twin EKF's latest height above the pad [m]
         self.setpoint: Setpoint | None = None  #: the latest setpoint the twin was given
         self.baseline = SetpointPredictor()

@@ -1,5 +1,6 @@
 """Contact with the ground, as the vehicle itself can tell it: a touch-down at the end of the mission (when the
-wind filter stops reading the drag) and a ground strike in flight (a diagnostic).
+wind filter stops reading the drag) and a ground strike in flight (reported, and a height measurement for
+the twin EKF).
 
 Touch-down. The wind filter may read the drag while airborne by the EKF's height and not on the ground.
 
