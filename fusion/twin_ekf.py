@@ -72,6 +72,10 @@ rides on the VIO's vertical velocity, and the receiver's vertical bias becomes o
 A `GroundContact` among the step's samples (a ground strike in flight) is a height measurement, ungated
 (`ground_contact_sigma_m`): the strike says the height was wrong, by however far; the barometer's bias takes
 up the correction through its correlation with the height.
+A `GroundRange` (the depth camera's ground plane, `skytwin.fusion.ground_range`) is a height measurement on
+the same χ²₁ gate (`ground_range`): the ground's height (`ground_height_m`) plus the range. While the ground
+is in view it holds the height to the ground and, through the same correlation, measures the barometer's
+bias, so the barometer's drift never builds up to a strike.
 Velocity and attitude come from the VIO side, which the GPS faults do not touch; they are used even
 when the position is rejected, so the loop keeps seeing the real motion. If one of them fails its gate,
 the twin is the suspect: with `reanchor_on_gate` the block is taken from the measurement.
@@ -92,7 +96,7 @@ from scipy.stats import chi2
 
 from skytwin.core.atmosphere import isa_altitude_m
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, GroundRange, PoseEstimate
 from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.fix_jumps import LOOKBACKS_S as JUMP_LOOKBACKS_S
 from skytwin.fusion.fix_jumps import UNDO_FRACTION as CARRIED_UNDO_FRACTION
@@ -127,6 +131,8 @@ class TwinEkfRecord:
     rolled_back: int = 0  #: steps replayed without their position measurement on an alarm
     reanchored: bool = False  #: velocity or attitude taken from the measurement (gate failed)
     nis_baro: float = float("nan")
+    nis_range: float = float("nan")  #: the depth camera's ground range (NaN: none this step)
+    range_used: bool = False  #: the ground range passed its gate
     reason: str = ""  #: why, at a transition (alarm, recovery, reset, the twin's re-sync); no commas
 
 
@@ -235,7 +241,7 @@ class TwinEkf:
         self.history: deque[tuple] = deque(maxlen=self.options.history)
         self._replaying = False
         self._velocity_body: np.ndarray | None = None
-        self._baro: tuple[BaroSample | GroundContact, ...] = ()  #: this step's height samples
+        self._baro: tuple[BaroSample | GroundContact | GroundRange, ...] = ()  #: this step's height samples
         self.last_velocity_t = -np.inf  #: last time a velocity measurement was used [s]
         self.fault_since = np.inf
         self.gated_since: float | None = None
@@ -409,7 +415,8 @@ class TwinEkf:
         """One estimate time: propagate with the twin to z.t (or `t` without a measurement), update, output.
 
         `baro` are the barometer samples since the previous step (module docstring; ignored unless
-        `options.baro`), and any `GroundContact` since then (`ground_contact_sigma_m`).
+        `options.baro`), and any `GroundRange` (`ground_range`) and `GroundContact` (`ground_contact_sigma_m`)
+        since then.
 
         `velocity_body` [m/s, FLU] is a body-frame velocity measurement (a VIO's v_b = R_vioᵀ·v_vio does not
         depend on the VIO's yaw or origin, so it needs no VIO → ENU alignment); it is used when `z` has no
@@ -417,7 +424,7 @@ class TwinEkf:
         self._velocity_body = None if velocity_body is None else np.asarray(velocity_body, dtype=float)
         if self.record_inputs:
             self.inputs.append((z, twin, t, None if velocity_body is None else self._velocity_body.copy(), tuple(baro)))
-        self._baro = tuple(b for b in baro if self.options.baro or isinstance(b, GroundContact))
+        self._baro = tuple(b for b in baro if self.options.baro or isinstance(b, GroundContact | GroundRange))
         if self.t is None:
             if z is None:
                 raise FusionError("twin EKF: the first step needs a measurement")
@@ -530,13 +537,31 @@ class TwinEkf:
             self._height(z)  # a replay drops the horizontal fixes; the height is not under that lifecycle
 
     def _baro_update(self, rec: TwinEkfRecord) -> None:
-        """This step's height samples: the barometer's, then a ground contact's."""
+        """This step's height samples: the barometer's, then the latest ground range, then a ground contact's."""
         pressures = [s for s in self._baro if isinstance(s, BaroSample)]
+        ranges = [s for s in self._baro if isinstance(s, GroundRange)]
         contacts = [s for s in self._baro if isinstance(s, GroundContact)]
         if pressures:
             self._pressure_update(pressures, rec)
+        if ranges and self.options.ground_range:
+            self._range_update(ranges[-1], rec)
         if contacts and self.options.ground_contact_sigma_m is not None:
             self._contact_update(contacts[-1], rec)
+
+    def _range_update(self, reading: GroundRange, rec: TwinEkfRecord) -> None:
+        """A ground range: the height at its time is the ground's (`ground_height_m`) plus the range, on the
+        height's χ²₁ gate (a plane that is not the ground, a roof or a table, fails it). Through the height's
+        correlation with the barometer's bias the bias is measured too: the barometer's drift stays out of
+        the height while the ground is in view."""
+        lag = self.t - float(reading.t)
+        H = np.zeros((1, self.n))
+        H[0, 2], H[0, 5] = 1.0, -lag
+        nu = np.array([self.options.ground_height_m + float(reading.range_m) - (self.p[2] - lag * self.v[2])])
+        Rm = np.array([[float(reading.sigma_m) ** 2]])
+        rec.nis_range, _ = self._innovation(nu, H, Rm)
+        if rec.nis_range <= self.height_gate:
+            self._update(nu, H, Rm)
+            rec.range_used = True
 
     def _contact_update(self, contact: GroundContact, rec: TwinEkfRecord) -> None:
         """A ground strike: the height at its time is the ground's (± `ground_contact_sigma_m`), ungated, since

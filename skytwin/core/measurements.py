@@ -139,6 +139,19 @@ class GroundContact:
 
 
 @dataclass(frozen=True)
+class GroundRange:
+    """The body origin's height above the ground plane [m] at `t` [s], along the plane's normal, with its 1-σ
+    [m]: a rangefinder's reading (here the depth camera's ground plane, `skytwin.fusion.ground_range`).
+    `points` is how many depth points the plane rests on. Above the ground, not an ENU height: whoever knows
+    the ground's height (the launch pad's survey) adds it."""
+
+    t: float
+    range_m: float
+    sigma_m: float
+    points: int = 0
+
+
+@dataclass(frozen=True)
 class RgbdFrame:
     """What a real RGB-D camera delivers: colour and aligned depth, nothing more.
 

@@ -111,6 +111,10 @@ class TwinEkfOptions(StrictModel):
     #: a ground strike in flight (`GroundContact`) is a height measurement of this σ [m], taken ungated: the
     #: height was that far off (a drifting barometer); None = ignored
     ground_contact_sigma_m: float | None = Field(0.3, gt=0.0)
+    #: fuse the depth camera's ground ranges (`GroundRange`, their own σ) when given, on the height's gate
+    ground_range: bool = True
+    #: the ENU height of the ground under the flight [m] (the launch pad's survey; the playground is flat)
+    ground_height_m: float = 0.0
     #: the VIO's vertical velocity error, a first-order Markov state added with the barometer (a VIO-class
     #: guess: a few cm/s that wander over minutes)
     vio_vertical_velocity_bias_sigma_m_s: float = Field(0.05, gt=0.0)

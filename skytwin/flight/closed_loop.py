@@ -14,7 +14,9 @@ physics step, in hook order:
 - **mag, baro, GPS**: recorded; the magnetometer and GPS also go to the online estimator, the barometer's
   samples to the twin EKF (those since its previous step, at each estimate).
 - **camera** (20 Hz): the frame is rendered now and delivered one camera period later (the renderer's
-  pipeline): recorded and handed to the online VIO then.
+  pipeline): recorded and handed to the online VIO then; every `GroundRangeOptions.period_s` its depth's
+  ground plane (`skytwin.fusion.ground_range`, at the twin EKF's latest attitude) is a `GroundRange` for the
+  twin EKF, beside the barometer's samples.
 
 Until the online estimator has its first ENU estimate (the VIO's first keyframe and the first GPS fix,
 ≈ 0.3 s), the vehicle waits on the ground with its motors off (`EstimateSource.ready`).
@@ -37,6 +39,7 @@ from skytwin.core.errors import SkytwinError
 from skytwin.core.measurements import GroundContact, ImuSample, PoseEstimate, Setpoint
 from skytwin.core.scenario import Scenario
 from skytwin.flight.landing import StrikeDetector, TouchdownDetector
+from skytwin.fusion.ground_range import GroundRanger
 
 log = logging.getLogger(__name__)
 LAUNCH_PAD_HEIGHT_M = 0.0  #: ENU height of the ground where the vehicle takes off (the playground's ground)
@@ -94,6 +97,7 @@ class FlightRecord:
     ekf_inputs: list = field(default_factory=list)
     ekf_options_json: str = "{}"
     ground_strikes: list = field(default_factory=list)  #: `GroundStrike`s in flight (`skytwin.flight.landing`)
+    ground_ranges: int = 0  #: the depth camera's ground ranges measured (`skytwin.fusion.ground_range`)
 
 
 MEASUREMENTS = ("gps_vo_imu_naive", "gps_vo_imu", "gps_fixes")
@@ -110,6 +114,7 @@ def twin_ekf_options(scenario: Scenario, options: LoopOptions):
             "measurement": options.measurement}
     if options.measurement == "gps_fixes":  # the launch pad, as the pose graphs are told it
         data.setdefault("takeoff_height_m", takeoff_height_m())
+    data.setdefault("ground_height_m", LAUNCH_PAD_HEIGHT_M)  # what the ground ranges are measured from
     return validate(TwinEkfOptions, data, f"scenario {scenario.name!r}: twin_ekf")
 
 
@@ -249,6 +254,9 @@ class ClosedLoop:
         self.pad_height_m = takeoff_height_m()
         self.touchdown = TouchdownDetector(self.pad_height_m)  #: when the wind filter may read the drag
         self.strikes = StrikeDetector()  #: impacts in flight, from the IMU (reported; `GroundContact`s)
+        self.ranger = GroundRanger(self.rig.T_body_camera, seed=int(scenario.rng("ground_range").integers(2**31)))
+        self.last_range_t = -float("inf")
+        self.ground_ranges = 0  #: ground ranges measured (the depth camera's plane found)
         self.ekf_height_m = float("nan")  #: the twin EKF's latest height above the pad [m]
         self.setpoint: Setpoint | None = None  #: the latest setpoint the twin was given
         self.baseline = SetpointPredictor()
@@ -272,7 +280,7 @@ class ClosedLoop:
         last_frame_t = round(s.duration_s * s.camera.rate_hz) / s.camera.rate_hz
         stream = StreamSink(mag=est.add_mag, gps=est.add_gps, last_frame_t=last_frame_t,
                             tolerance_s=0.5 / s.camera.rate_hz,
-                            frame=lambda frame, last: est.add_frame(frame, force_keyframe=last),
+                            frame=self.on_frame,
                             baro=self.baro.append)
         step = 1.0 / s.camera.rate_hz
 
@@ -302,6 +310,18 @@ class ClosedLoop:
             log.warning("closed loop: a ground strike at t=%.2f s (an IMU shock of %.0f m/s²) with the twin EKF "
                         "%.1f m above the pad: its height was that far off", t, strike.shock_m_s2, strike.ekf_height_m)
             self.baro.append(GroundContact(float(t), self.pad_height_m))
+
+    def on_frame(self, frame, last: bool) -> None:
+        """The VIO's frame; and, when due, its ground range for the twin EKF (the EKF's latest attitude)."""
+        self.estimator.add_frame(frame, force_keyframe=last)
+        if frame.t - self.last_range_t < self.ranger.options.period_s - 1e-6:
+            return
+        self.last_range_t = frame.t
+        attitude = self.twin_estimates[-1].quat_wxyz if self.twin_estimates else None
+        reading = self.ranger.measure(frame, attitude)
+        if reading is not None:
+            self.ground_ranges += 1
+            self.baro.append(reading)
 
     def on_setpoint(self, t: float, d) -> None:
         setpoint = self.rig.trajectory.setpoint(t)
@@ -396,7 +416,7 @@ class ClosedLoop:
                             self.rig.truth_params_differ, wall_s, self.armed_at_s, link,
                             list(self.loop.ekf.records), self.samples.frames if self.samples else [],
                             self.wind_estimates, self.loop.ekf.inputs, self.ekf_options.model_dump_json(),
-                            list(self.strikes.strikes))
+                            list(self.strikes.strikes), self.ground_ranges)
 
 
 def fly(scenario: Scenario, out: Path, work: Path, options: LoopOptions | None = None, *, progress: bool = True,

@@ -350,6 +350,7 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
     scored = flight.t >= SCORE_AFTER_S
     predictors = {name: _rms_finite(pred[scored] - flight.truth[scored])
                   for name, pred in (("twin", flight.twin_prediction), ("setpoint", flight.setpoint_prediction))}
+    ranges = {"measured": int(flight.ground_ranges), "used": sum(r.range_used for r in flight.ekf_records)}
     settings = {"scenario": scenario.name, "seed": scenario.seed, "duration_s": scenario.duration_s,
                 "realtime": options.realtime, "ekf_measurement": options.measurement,
                 "wind_mean_m_s": round(flight.wind_mean_m_s, 3),
@@ -366,12 +367,15 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
                 "vio_keyframes": len(flight.online.vio_keyframes), "dataset": options.dataset,
                 "ground_strikes": "; ".join(f"{g.t:.1f} s (an IMU shock of {g.shock_m_s2:.0f} m/s², the twin EKF "
                                             f"{g.ekf_height_m:.1f} m above the pad)"
-                                            for g in flight.ground_strikes) or "none"}
+                                            for g in flight.ground_strikes) or "none",
+                "ground_ranges": (f"{ranges['measured']} from the depth camera's ground plane, {ranges['used']} "
+                                  f"inside the twin EKF's height gate")}
     summary = {"control": "gps_vo_imu_twin", "ekf_measurement": options.measurement,
                "armed_at_s": round(float(flight.armed_at_s), 3),
                "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE,
                "ground_strikes": [{"t_s": round(g.t, 3), "shock_m_s2": round(g.shock_m_s2, 1),
-                                   "ekf_height_above_pad_m": round(g.ekf_height_m, 2)} for g in flight.ground_strikes]}
+                                   "ekf_height_above_pad_m": round(g.ekf_height_m, 2)} for g in flight.ground_strikes],
+               "ground_ranges": ranges}
     return settings, summary
 
 

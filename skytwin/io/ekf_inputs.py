@@ -11,6 +11,8 @@ Arrays (N steps; NaN where a step had no such input, `has_*` saying which):
     has_twin, pred_* (as z_*), has_base, base_* (as z_*) · has_vb, vb (N×3)
     baro_count (N), baro_t, baro_p, baro_temp (M samples in step order)
     contact_count (N), contact_t, contact_h (ground contacts in step order; absent in older recordings)
+    range_count (N), range_t, range_m, range_sigma, range_points (ground ranges in step order; absent in older
+    recordings)
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.core.errors import DatasetError
-from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, GroundRange, PoseEstimate
 
 #: one recorded step, as `TwinEkf.step` takes it: (measurement, twin, t, body velocity, barometer samples); `twin`
 #: is anything with `prediction` and `base` when written (a `TwinStep`), a (prediction, base) pair when read
@@ -70,12 +72,17 @@ def write_ekf_inputs(path: str | Path, steps: list[Step], options_json: str) -> 
               "vb": np.array([np.full(3, np.nan) if s[3] is None else s[3] for s in steps]).reshape(-1, 3),
               "baro_count": np.array([sum(isinstance(b, BaroSample) for b in s[4]) for s in steps], dtype=np.int64),
               "contact_count": np.array([sum(isinstance(b, GroundContact) for b in s[4]) for s in steps],
-                                        dtype=np.int64)}
+                                        dtype=np.int64),
+              "range_count": np.array([sum(isinstance(b, GroundRange) for b in s[4]) for s in steps], dtype=np.int64)}
     samples = [b for s in steps for b in s[4] if isinstance(b, BaroSample)]
     contacts = [b for s in steps for b in s[4] if isinstance(b, GroundContact)]
+    ranges = [b for s in steps for b in s[4] if isinstance(b, GroundRange)]
     arrays.update(baro_t=np.array([b.t for b in samples]), baro_p=np.array([b.pressure_pa for b in samples]),
                   baro_temp=np.array([b.temperature_c for b in samples]),
-                  contact_t=np.array([c.t for c in contacts]), contact_h=np.array([c.height_m for c in contacts]))
+                  contact_t=np.array([c.t for c in contacts]), contact_h=np.array([c.height_m for c in contacts]),
+                  range_t=np.array([r.t for r in ranges]), range_m=np.array([r.range_m for r in ranges]),
+                  range_sigma=np.array([r.sigma_m for r in ranges]),
+                  range_points=np.array([r.points for r in ranges], dtype=np.int64))
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
     write_bytes_atomic(path, buffer.getvalue())
@@ -95,14 +102,21 @@ def read_ekf_inputs(path: str | Path) -> tuple[list[Step], dict]:
             contact_counts = data["contact_count"] if "contact_count" in data else np.zeros(len(counts), int)
             contacts = [GroundContact(float(t), float(h)) for t, h in
                         zip(data["contact_t"], data["contact_h"], strict=True)] if "contact_t" in data else []
+            range_counts = data["range_count"] if "range_count" in data else np.zeros(len(counts), int)
+            ranges = [GroundRange(float(t), float(m), float(s), int(n)) for t, m, s, n in
+                      zip(data["range_t"], data["range_m"], data["range_sigma"], data["range_points"], strict=True)] \
+                if "range_t" in data else []
     except (OSError, KeyError, ValueError) as error:
         raise DatasetError(f"{path}: not a twin EKF input recording ({error})") from None
-    steps, start, start_contact = [], 0, 0
-    for i, (count, n_contacts) in enumerate(zip(counts.tolist(), contact_counts.tolist(), strict=True)):
+    steps, start, start_contact, start_range = [], 0, 0, 0
+    for i, (count, n_contacts, n_ranges) in enumerate(zip(counts.tolist(), contact_counts.tolist(),
+                                                          range_counts.tolist(), strict=True)):
         twin = (predictions[i], bases[i]) if has_twin[i] else None
-        samples = (*baro[start:start + count], *contacts[start_contact:start_contact + n_contacts])
+        samples = (*baro[start:start + count], *ranges[start_range:start_range + n_ranges],
+                   *contacts[start_contact:start_contact + n_contacts])
         steps.append((measurements[i], twin, None if np.isnan(step_t[i]) else float(step_t[i]),
                       vb[i].copy() if has_vb[i] else None, samples))
         start += count
         start_contact += n_contacts
+        start_range += n_ranges
     return steps, options

@@ -16,7 +16,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from skytwin.core.atmosphere import isa_pressure_pa
-from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, GroundRange, PoseEstimate
 from skytwin.core.twin_ekf_options import MEASUREMENT_PROFILES
 from skytwin.fusion.twin_ekf import TwinEkf, TwinEkfOptions, TwinStep, markov_q, paper_position_r, records_csv_text
 
@@ -217,7 +217,8 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
               slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1],
               vertical_velocity_bias: float = 0.0, baro_origin_m: float | None = None,
               velocity_error: tuple[float, float, tuple] | None = None,
-              baro_ramp: tuple[float, float, float] | None = None, contact_at: float | None = None, **overrides):
+              baro_ramp: tuple[float, float, float] | None = None, contact_at: float | None = None,
+              ranges: tuple[float, float, float] | None = None, **overrides):
     """The raw-fixes measurement (`gps_fixes`): steps at 10 Hz with the VIO's body velocity and attitude, a
     GPS fix every 10th step with the receiver's σ; the receiver's error is a Gauss–Markov process (its own
     share and τ, not the filter's defaults) plus white noise plus the paper's faults. With `baro_origin_m`, five
@@ -225,7 +226,9 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
     white noise (0.1 m), not the filter's figures. `velocity_error` (t_start, t_end, ENU m/s) adds a velocity
     error to the VIO's over that span (a failing VIO). `baro_ramp` (t_start, t_end, metres) adds a barometer
     error growing to that over the span (a drift beyond the filter's model); `contact_at` [s] hands the filter a
-    `GroundContact` at the true height then (a ground strike, where the body is on the ground)."""
+    `GroundContact` at the true height then (a ground strike, where the body is on the ground). `ranges`
+    (t_start, t_end, metres) hands it a `GroundRange` every step (0.05 s old, 3 cm of noise, σ as the ranger
+    says) from 5 s on, shorter by that many metres over the span (a roof under the camera)."""
     rng = np.random.default_rng(seed)
     rate, dt = 10.0, 0.1
     phi = np.exp(-1.0 / tau_s)
@@ -278,6 +281,10 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
                                                        + [0.0, 0.0, vertical_velocity_bias])
         if contact_at is not None and abs(t - contact_at) < 0.5 * dt:
             baro.append(GroundContact(t - 0.03, float(truth(t - 0.03)[0][2])))
+        if ranges is not None and t >= 5.0:
+            above = float(truth(t - 0.05)[0][2]) + 0.03 * rng.standard_normal()
+            above -= ranges[2] if ranges[0] <= t < ranges[1] else 0.0
+            baro.append(GroundRange(t - 0.05, above, 0.1 + 0.05 * above, 3000))
         out = ekf.step(z, twin, velocity_body=vb, baro=tuple(baro))
         ts.append(t)
         err.append(float(np.linalg.norm(out.position_world - p)))
@@ -513,3 +520,27 @@ def test_a_ground_strike_takes_the_barometers_drift_out_of_the_height() -> None:
     assert np.abs(height[(ts > 181.0) & (ts < 190.0)]).max() < 0.8
     assert np.abs(height[ts > 200.0]).mean() < 0.8  # the barometer does not pull it back
     assert any("ground strike at 179.97 s" in r.reason for r in ekf.records)
+
+
+def test_ground_ranges_keep_the_barometers_drift_out_of_the_height() -> None:
+    """The same drifting barometer, with the depth camera's ground ranges from 5 s: the height never follows
+    the drift; without them (`ground_range` False) it is about 3 m off before 180 s."""
+    kwargs = dict(seed=3, faults=False, duration=200.0, baro_origin_m=312.0, baro_ramp=(60.0, 160.0, 3.0),
+                  ranges=(0.0, 0.0, 0.0))
+    ts, _err, _fix_err, ekf = fly_fixes(**kwargs)
+    _ts, _err2, _fix_err2, ignored = fly_fixes(**kwargs, ground_range=False)
+    assert np.array(ignored.height_errors)[(ts > 170.0) & (ts < 180.0)].mean() > 2.0
+    assert np.abs(np.array(ekf.height_errors)[ts > 10.0]).max() < 0.5
+    used = np.array([r.range_used for r in ekf.records])
+    assert used[ts > 10.0].mean() > 0.95
+
+
+def test_a_plane_that_is_not_the_ground_fails_the_height_gate() -> None:
+    """For 10 s the camera's plane is a roof 2.5 m above the ground: those ranges fail the height's gate and
+    the height stays; the ground's ranges pass again after it."""
+    ts, _err, _fix_err, ekf = fly_fixes(seed=4, faults=False, duration=160.0, baro_origin_m=312.0,
+                                        ranges=(100.0, 110.0, 2.5))
+    used = np.array([r.range_used for r in ekf.records])
+    roof = (ts >= 100.0) & (ts < 110.0)
+    assert not used[roof].any() and used[(ts > 112.0)].mean() > 0.95
+    assert np.abs(np.array(ekf.height_errors)[roof]).max() < 0.5

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from skytwin.core.errors import DatasetError
-from skytwin.core.measurements import BaroSample, GroundContact, PoseEstimate
+from skytwin.core.measurements import BaroSample, GroundContact, GroundRange, PoseEstimate
 from skytwin.fusion.twin_ekf import TwinStep
 from skytwin.io.ekf_inputs import read_ekf_inputs, write_ekf_inputs
 
@@ -20,8 +20,10 @@ def _pose(t: float, velocity: bool = True, status: str = "ok") -> PoseEstimate:
 def test_a_round_trip_keeps_values_and_absences(tmp_path) -> None:
     steps = [(_pose(0.1), None, None, None, ()),
              (_pose(0.2, velocity=False, status="twin_fault"), TwinStep(_pose(0.2), None), None,
-              np.array([1.0, 2.0, 3.0]), (BaroSample(0.15, 101000.0, 12.0), BaroSample(0.19, 100999.5))),
+              np.array([1.0, 2.0, 3.0]), (BaroSample(0.15, 101000.0, 12.0), BaroSample(0.19, 100999.5),
+                                          GroundRange(0.15, 3.25, 0.26, 4100))),
              (None, TwinStep(_pose(0.3), _pose(0.2)), 0.3, None, (BaroSample(0.25, 100998.0),
+                                                                    GroundRange(0.25, 3.5, 0.28, 3900),
                                                                     GroundContact(0.27, 0.02)))]
     path = tmp_path / "x.inputs.npz"
     write_ekf_inputs(path, steps, '{"gate_p": 0.99}')
@@ -48,11 +50,11 @@ def test_not_a_recording(tmp_path) -> None:
         read_ekf_inputs(bad)
 
 
-def test_a_recording_from_before_ground_contacts_reads(tmp_path) -> None:
+def test_a_recording_from_before_ground_contacts_and_ranges_reads(tmp_path) -> None:
     path = tmp_path / "old.inputs.npz"
     write_ekf_inputs(path, [(_pose(0.1), None, None, None, (BaroSample(0.05, 101000.0),))], "{}")
     with np.load(path) as data:
-        arrays = {k: data[k] for k in data.files if not k.startswith("contact_")}
+        arrays = {k: data[k] for k in data.files if not k.startswith(("contact_", "range_"))}
     np.savez_compressed(path, **arrays)
     (step,), _ = read_ekf_inputs(path)
     assert step[4] == (BaroSample(0.05, 101000.0),)
