@@ -59,6 +59,9 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
   - or a step fault's start: more than `jump_sigma` × the receiver's slow-error σ and no such return. The
     hold recovers only after a later shift has brought the fixes back to within half the threshold of their
     level before it: a long hold's covariance grows until the stepped fixes pass the gate.
+  A shift that starts inside a hold (`_review_hold_jump`; the hold's alarm had another cause) is the same
+  news: no recovery rests on the fixes until its span has measured it, and one larger than the threshold
+  with no such return opens a jump as at an alarm, the hold's clock (`max_hold_s`) starting again there.
   The receiver's own slow error can make a step's start look like a slow fault's end (it wandered as far
   before the step); then the hold takes the stepped fixes, and the jump that undoes it, at the step's end,
   ends the fault again at once. `max_hold_s` still ends any hold.
@@ -202,6 +205,8 @@ class TwinEkf:
         #: the fix index of the shift that opened the hold, which its recovery waits to see undone; None: no
         #: jump opened the hold, or it has been undone
         self.open_jump: int | None = None
+        #: the last fix whose shift a hold has looked at (`_review_hold_jump`): later ones are news
+        self.reviewed_jump = -1
         self.open_threshold = 0.0  #: the jump threshold [m] when that hold began (eph moves; the onset does not)
         #: the fix index of a slow fault's end that opened the hold (`_classify_onset`); None: not such a hold
         self.slow_fault_end: int | None = None
@@ -704,7 +709,34 @@ class TwinEkf:
         if undo is not None:
             self.open_jump = None
             self.ok_run = min(self.ok_run, index - undo + 1)  # only what passed since the fixes jumped back counts
+            self.reviewed_jump = max(self.reviewed_jump, undo)
             self.jump_note = f"; the jump was undone at {self.fix_jumps.time_of(undo):.1f} s"
+
+    def _review_hold_jump(self, index: int | None, rec: TwinEkfRecord) -> bool:
+        """In a hold, a shift in the fixes since it began that nothing has classified yet: True while one is still
+        being measured (the stepped fixes of a step starting now can pass a long hold's wide gate, so no
+        recovery may rest on them before the shift is known). Measured over its full span, one larger than the
+        jump threshold that did not take the fixes back to an earlier level (a slow fault's end) is a step
+        starting inside the hold: it opens a jump, as at an alarm, and the hold's clock starts again there."""
+        if index is None or self.open_jump is not None:
+            return False
+        threshold = self._jump_threshold()
+        for i in self.fix_jumps.candidates(self.fault_since, 0.5 * threshold, after_index=self.reviewed_jump):
+            measured = self.fix_jumps.shift(i)
+            if measured is None or measured[1] < self.fix_jumps.span:
+                return True
+            self.reviewed_jump = i
+            size = float(np.linalg.norm(measured[0]))
+            if size <= threshold or self._undoes_carried(i, measured[0]) or self.fix_jumps.returned(
+                    i, measured[0], JUMP_LOOKBACKS_S, since_t=self.hold_ended_t) is not None:
+                continue
+            self.open_jump, self.open_threshold = i, threshold
+            self.fault_since, self.ok_run = self.fix_jumps.time_of(i), 0
+            self.hold_innovations, self.hold_diverging_since = [], None
+            rec.reason = (f"the fixes jumped {size:.1f} m at {self.fault_since:.1f} s inside the hold: a step; "
+                          "recovery waits for it to be undone")
+            return True
+        return False
 
     def _unpaired_jump(self, since_t: float, tolerance_m: float) -> tuple[int, np.ndarray] | None:
         """The largest shift since `since_t` [s] (measured over a full span, more than `tolerance_m`) that no later
@@ -749,6 +781,7 @@ class TwinEkf:
             measured = self.fix_jumps.shift(i)
             if measured is not None and measured[1] == self.fix_jumps.span and self._undoes_carried(i, measured[0]):
                 self.slow_fault_end, self.carried_jump, self.open_jump = i, None, None
+                self.reviewed_jump = max(self.reviewed_jump, i)
                 self.jump_note = (f"; the fixes jumped back at {self.fix_jumps.time_of(i):.1f} s and undid the jump "
                                   f"taken in at {self.fix_jumps.time_of(carried[0]):.1f} s")
                 return
@@ -761,6 +794,7 @@ class TwinEkf:
         self.open_jump = self.slow_fault_end = None
         if fix_index is None:
             return
+        self.reviewed_jump = fix_index  # the shifts up to the alarm are the onset's
         threshold = self._jump_threshold()
         onset = self.fix_jumps.largest(t - self.options.rollback_min_s, 0.5 * threshold)
         if onset is None:
@@ -846,7 +880,8 @@ class TwinEkf:
             window_ok = (o.recover_on_window and len(self.recent_nis) == o.recover_count
                          and sum(self.recent_nis) <= self.recover_gate)
             self._review_open_jump(fix_index)
-            if (self.open_jump is None and self.ok_run >= o.recover_count
+            measuring = self._review_hold_jump(fix_index, rec)
+            if (not measuring and self.open_jump is None and self.ok_run >= o.recover_count
                     and (self.cusum.level < o.recover_level or window_ok)):
                 self.fault, self.hold_ended_t = False, float(z.t)
                 self.nis_window.clear()

@@ -18,7 +18,15 @@ from scipy.spatial.transform import Rotation
 from skytwin.core.atmosphere import isa_pressure_pa
 from skytwin.core.measurements import BaroSample, GroundContact, GroundRange, PoseEstimate
 from skytwin.core.twin_ekf_options import MEASUREMENT_PROFILES
-from skytwin.fusion.twin_ekf import TwinEkf, TwinEkfOptions, TwinStep, markov_q, paper_position_r, records_csv_text
+from skytwin.fusion.twin_ekf import (
+    TwinEkf,
+    TwinEkfOptions,
+    TwinEkfRecord,
+    TwinStep,
+    markov_q,
+    paper_position_r,
+    records_csv_text,
+)
 
 RAMP = (50.0, 150.0)  # s: 0.05 m/s east
 STEP = (250.0, 350.0)  # s: 10 m east
@@ -214,7 +222,7 @@ def test_body_frame_velocity_measurement() -> None:
 
 
 def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: float = 2.12, epv: float = 3.6,
-              slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1],
+              slow_share: float = 0.9, tau_s: float = 60.0, step_end: float = STEP[1], step_start: float = STEP[0],
               vertical_velocity_bias: float = 0.0, baro_origin_m: float | None = None,
               velocity_error: tuple[float, float, tuple] | None = None,
               baro_ramp: tuple[float, float, float] | None = None, contact_at: float | None = None,
@@ -259,7 +267,7 @@ def fly_fixes(seed: int, faults: bool = True, duration: float = 400.0, eph: floa
             offset = np.zeros(3)
             if faults and RAMP[0] <= t < RAMP[1]:
                 offset[0] = 0.05 * (t - RAMP[0])
-            if faults and STEP[0] <= t < step_end:
+            if faults and step_start <= t < step_end:
                 offset[0] = 10.0
             position = p + gm + sig * np.sqrt(1 - slow_share) * rng.standard_normal(3) + offset
             cov[:3, :3] = np.diag(sig ** 2)
@@ -544,3 +552,49 @@ def test_a_plane_that_is_not_the_ground_fails_the_height_gate() -> None:
     roof = (ts >= 100.0) & (ts < 110.0)
     assert not used[roof].any() and used[(ts > 112.0)].mean() > 0.95
     assert np.abs(np.array(ekf.height_errors)[roof]).max() < 0.5
+
+
+def _holding_filter() -> TwinEkf:
+    """A raw-fixes filter in a hold since an alarm at t = 0 (the shifts before it are the alarm's), its fix track
+    flat for 100 fixes (1 Hz) since."""
+    ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", **MEASUREMENT_PROFILES["gps_fixes"]))
+    ekf.fault, ekf.fault_since = True, 0.0
+    for k in range(100):
+        ekf.fix_jumps.add(float(k), None if k == 0 else np.zeros(2))
+    return ekf
+
+
+def test_a_step_that_starts_inside_a_hold_is_measured_before_the_hold_may_end() -> None:
+    """A long hold's wide gate lets a step's first fixes pass: while the shift is measured (its span of fixes)
+    no recovery may rest on them, and, measured larger than the jump threshold and not back to an earlier
+    level, it is a step: recovery waits for it to be undone, and the hold's clock starts again at it."""
+    ekf = _holding_filter()
+    step = 3.0 * ekf._jump_threshold()
+    answers = []
+    for k in range(100, 100 + ekf.fix_jumps.span):
+        index = ekf.fix_jumps.add(float(k), np.array([step, 0.0]) if k == 100 else np.zeros(2))
+        rec = TwinEkfRecord(float(k), "fault_hold")
+        answers.append((ekf._review_hold_jump(index, rec), ekf.open_jump, rec.reason))
+    assert [a[0] for a in answers] == [True] * ekf.fix_jumps.span
+    assert answers[-1][1] == 100 and "inside the hold" in answers[-1][2]
+    assert ekf.fault_since == 100.0 and ekf.ok_run == 0
+
+
+def test_a_small_shift_or_a_return_inside_a_hold_opens_nothing() -> None:
+    """A shift under the jump threshold, or one taking the fixes back to their level of 30 s before (a slow
+    fault's end: the track stood 3 thresholds off from 70 s), is measured and let go: no jump opens, and the
+    next fix may end the hold."""
+    for size, fault_from in ((0.7, None), (3.0, 70.0)):
+        ekf = _holding_filter()
+        threshold = ekf._jump_threshold()
+        change = np.array([size * threshold, 0.0])
+        if fault_from is not None:
+            ekf.fix_jumps.track = type(ekf.fix_jumps.track)(
+                ((i, t, y + (change if t >= fault_from else 0.0)) for i, t, y in ekf.fix_jumps.track),
+                maxlen=ekf.fix_jumps.track.maxlen)
+            ekf.reviewed_jump = 99  # the fault's start is the alarm's
+            change = -change
+        for k in range(100, 100 + ekf.fix_jumps.span + 1):
+            index = ekf.fix_jumps.add(float(k), change if k == 100 else np.zeros(2))
+            measuring = ekf._review_hold_jump(index, TwinEkfRecord(float(k), "fault_hold"))
+        assert not measuring and ekf.open_jump is None and ekf.fault_since == 0.0
