@@ -69,14 +69,10 @@ class GroundRanger:
         no plane facing up). `quat_wxyz` is the body's attitude estimate (body FLU → ENU); without it the body
         is taken as level."""
         o = self.options
-        if frame.intrinsics != self._intrinsics:
-            self._grid(frame.intrinsics)
-        z = frame.depth[self._index].astype(float) / float(frame.depth_scale)
-        valid = (z >= o.min_depth_m) & (z <= o.max_depth_m)
-        if valid.sum() < o.min_points:
+        points = self.points(frame)
+        if len(points) < o.min_points:
             return None
-        points = self._rays[valid] * z[valid, None]
-        tolerance = o.inlier_m + o.inlier_per_m2 * z[valid] ** 2
+        tolerance = o.inlier_m + o.inlier_per_m2 * points[:, 2] ** 2
         up = self._up_camera(quat_wxyz)
         plane = self._ransac(points, tolerance, up)
         if plane is None:
@@ -89,6 +85,15 @@ class GroundRanger:
         if height <= 0.0:
             return None
         return GroundRange(float(frame.t), height, o.sigma_m + o.sigma_per_m * height, int(inliers.sum()))
+
+    def points(self, frame: RgbdFrame) -> np.ndarray:
+        """The candidate pixels' points in the optical frame [m] (N×3), those with a depth in range only."""
+        o = self.options
+        if frame.intrinsics != self._intrinsics:
+            self._grid(frame.intrinsics)
+        z = frame.depth[self._index].astype(float) / float(frame.depth_scale)
+        valid = (z >= o.min_depth_m) & (z <= o.max_depth_m)
+        return self._rays[valid] * z[valid, None]
 
     def _up_camera(self, quat_wxyz: np.ndarray | None) -> np.ndarray:
         """ENU up in the optical frame, from the attitude estimate (level if none)."""
@@ -122,16 +127,24 @@ class GroundRanger:
 
     @staticmethod
     def _refine(points: np.ndarray, tolerance: np.ndarray, normal: np.ndarray, offset: float):
-        """Least-squares plane through the hypothesis' inliers (twice: the second pass with the refined
-        plane's inliers); (normal, offset, inlier mask)."""
+        """The plane through the hypothesis' inliers, fitted in inverse depth (twice: the second pass with the
+        refined plane's inliers); (normal, offset, inlier mask). A plane n·X + d = 0 seen along rays r = X/Z is
+        linear in 1/Z: r·w = 1/Z with w = −n/d. A stereo camera's error is constant in disparity, so this
+        least squares weighs each point as its noise does: the far points, σZ ∝ Z², count little, and the
+        bias of the range cut (far points whose noise took them past `max_depth_m` are missing) stays small."""
         inliers = np.abs(points @ normal + offset) <= tolerance
         for _ in range(2):
             if inliers.sum() < 3:
                 break
             chosen = points[inliers]
-            centre = chosen.mean(axis=0)
-            _, _, vt = np.linalg.svd(chosen - centre, full_matrices=False)
-            fitted = vt[2] if vt[2] @ normal >= 0.0 else -vt[2]
-            normal, offset = fitted, float(-fitted @ centre)
+            rays = chosen / chosen[:, 2:3]
+            w = np.linalg.lstsq(rays, 1.0 / chosen[:, 2], rcond=None)[0]
+            scale = float(np.linalg.norm(w))
+            if scale == 0.0:
+                break
+            fitted, fitted_offset = -w / scale, 1.0 / scale
+            if fitted @ normal < 0.0:
+                break  # a plane behind the camera: keep the hypothesis'
+            normal, offset = fitted, fitted_offset
             inliers = np.abs(points @ normal + offset) <= tolerance
         return normal, offset, inliers
