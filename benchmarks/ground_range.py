@@ -12,7 +12,8 @@ pitch within ±15°), and measures each one's height above the ground two ways, 
   rangefinder that assumes the view is all ground would report.
 The truth is the body's height (the grass is at 0; the pitch's surface 1 cm above it, within the noise).
 Printed: found share, mean and σ of the error, its 95th percentile, the share more than 0.3 m off (a wrong
-plane: a goal, a fence, a climbing frame), and the CPU time per frame of each, then a markdown table.
+plane, or the far field's noise), and the CPU time per frame of each, then markdown tables, overall and by
+height.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from skytwin.fusion.ground_range import GroundRanger  # noqa: E402
 
 MOUNT = camera_mount_T_body_camera(45.0, np.array([0.1, 0.0, 0.0]))
 WRONG_M = 0.3  #: an error beyond this is a wrong plane, not noise
+BANDS_M = ((1.0, 4.0), (4.0, 7.0), (7.0, 9.0))  #: body heights [m] the results are split by
 
 
 def least_squares_height(ranger: GroundRanger, frame) -> float | None:
@@ -73,10 +75,12 @@ def main() -> int:
     ranger = GroundRanger(MOUNT, seed=args.seed)
     errors: dict[str, list] = {"ransac": [], "least_squares": []}
     seconds: dict[str, list] = {"ransac": [], "least_squares": []}
+    heights: list[float] = []
     wall0 = time.perf_counter()
     with RgbdCamera(effects="default", seed=args.seed, depth_params=REALISTIC_DEPTH) as camera:
         for k in range(args.frames):
             height = rng.uniform(1.0, 9.0)
+            heights.append(height)
             position = [rng.uniform(-40.0, 40.0), rng.uniform(-30.0, 30.0), height]
             roll, pitch = rng.uniform(-15.0, 15.0, size=2)
             attitude = Rotation.from_euler("xyz", [roll, pitch, rng.uniform(0.0, 360.0)], degrees=True)
@@ -95,6 +99,12 @@ def main() -> int:
             seconds["least_squares"].append(t2 - t1)
     results = {name: summary(errors[name], seconds[name]) for name in errors}
     results["frames"], results["seed"], results["wall_s"] = args.frames, args.seed, time.perf_counter() - wall0
+    bands = {}
+    for low, high in BANDS_M:
+        chosen = [i for i, h in enumerate(heights) if low <= h < high]
+        bands[f"{low:g}-{high:g} m"] = {name: summary([errors[name][i] for i in chosen],
+                                                      [seconds[name][i] for i in chosen]) for name in errors}
+    results["by_height"] = bands
     print(json.dumps(results, indent=1))
     print("\n| method | found | mean error [m] | σ [m] | 95 % of abs error [m] | > 0.3 m off | CPU ms / frame |")
     print("|---|---|---|---|---|---|---|")
@@ -102,6 +112,14 @@ def main() -> int:
         r = results[name]
         print(f"| {label} | {100 * r['found_share']:.0f} % | {r['mean_m']:+.3f} | {r['std_m']:.3f} | "
               f"{r['p95_abs_m']:.3f} | {100 * r['wrong_share']:.1f} % | {r['ms_per_frame']:.1f} |")
+    print("\n| height | RANSAC: found | mean [m] | σ [m] | > 0.3 m off | least squares: mean [m] | σ [m] "
+          "| > 0.3 m off |")
+    print("|---|---|---|---|---|---|---|---|")
+    for band, r in bands.items():
+        a, b = r["ransac"], r["least_squares"]
+        print(f"| {band} | {100 * a['found_share']:.0f} % | {a['mean_m']:+.3f} | {a['std_m']:.3f} | "
+              f"{100 * a['wrong_share']:.1f} % | {b['mean_m']:+.3f} | {b['std_m']:.3f} | "
+              f"{100 * b['wrong_share']:.1f} % |")
     if args.out:
         args.out.write_text(json.dumps(results, indent=1))
     return 0
