@@ -716,18 +716,24 @@ class TwinEkf:
         """In a hold, a shift in the fixes since it began that nothing has classified yet: True while one is still
         being measured (the stepped fixes of a step starting now can pass a long hold's wide gate, so no
         recovery may rest on them before the shift is known). Measured over its full span, one larger than the
-        jump threshold that did not take the fixes back to an earlier level (a slow fault's end) is a step
-        starting inside the hold: it opens a jump, as at an alarm, and the hold's clock starts again there."""
+        jump threshold that took the fixes farther from their level before the hold (`rollback_min_s` before its
+        alarm) and not back to an earlier level (a slow fault's end) is a step starting inside the hold: it opens
+        a jump, as at an alarm, and the hold's clock starts again there. One that brings them back towards it
+        ends whatever the alarm had not classified (a step whose start it missed)."""
         if index is None or self.open_jump is not None:
             return False
         threshold = self._jump_threshold()
+        before_hold = self._track_level_before(self.fault_since - self.options.rollback_min_s)
         for i in self.fix_jumps.candidates(self.fault_since, 0.5 * threshold, after_index=self.reviewed_jump):
             measured = self.fix_jumps.shift(i)
             if measured is None or measured[1] < self.fix_jumps.span:
                 return True
             self.reviewed_jump = i
             size = float(np.linalg.norm(measured[0]))
-            if size <= threshold or self._undoes_carried(i, measured[0]) or self.fix_jumps.returned(
+            level = self._track_level_before(self.fix_jumps.time_of(i))
+            towards = before_hold is not None and level is not None and \
+                np.linalg.norm(level + measured[0] - before_hold) <= np.linalg.norm(level - before_hold)
+            if size <= threshold or towards or self._undoes_carried(i, measured[0]) or self.fix_jumps.returned(
                     i, measured[0], JUMP_LOOKBACKS_S, since_t=self.hold_ended_t) is not None:
                 continue
             self.open_jump, self.open_threshold = i, threshold
@@ -737,6 +743,11 @@ class TwinEkf:
                           "recovery waits for it to be undone")
             return True
         return False
+
+    def _track_level_before(self, t: float) -> np.ndarray | None:
+        """The fix track's level [m] (the median of the `FixJumps.span` fixes) just before `t` [s], or None."""
+        ys = [y for _i, ti, y in self.fix_jumps.track if ti < t][-self.fix_jumps.span:]
+        return np.median(ys, axis=0) if ys else None
 
     def _unpaired_jump(self, since_t: float, tolerance_m: float) -> tuple[int, np.ndarray] | None:
         """The largest shift since `since_t` [s] (measured over a full span, more than `tolerance_m`) that no later

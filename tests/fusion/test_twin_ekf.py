@@ -554,13 +554,15 @@ def test_a_plane_that_is_not_the_ground_fails_the_height_gate() -> None:
     assert np.abs(np.array(ekf.height_errors)[roof]).max() < 0.5
 
 
-def _holding_filter() -> TwinEkf:
-    """A raw-fixes filter in a hold since an alarm at t = 0 (the shifts before it are the alarm's), its fix track
-    flat for 100 fixes (1 Hz) since."""
+def _holding_filter(fixes: int = 100, since: float = 0.0) -> TwinEkf:
+    """A raw-fixes filter in a hold since an alarm at t = `since` [s] (the shifts before it are the alarm's), its
+    fix track flat over `fixes` fixes (1 Hz) from t = 0."""
     ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", **MEASUREMENT_PROFILES["gps_fixes"]))
-    ekf.fault, ekf.fault_since = True, 0.0
-    for k in range(100):
-        ekf.fix_jumps.add(float(k), None if k == 0 else np.zeros(2))
+    ekf.fault, ekf.fault_since = True, since
+    for k in range(fixes):
+        index = ekf.fix_jumps.add(float(k), None if k == 0 else np.zeros(2))
+        if k <= since:
+            ekf.reviewed_jump = index
     return ekf
 
 
@@ -598,3 +600,19 @@ def test_a_small_shift_or_a_return_inside_a_hold_opens_nothing() -> None:
             index = ekf.fix_jumps.add(float(k), change if k == 100 else np.zeros(2))
             measuring = ekf._review_hold_jump(index, TwinEkfRecord(float(k), "fault_hold"))
         assert not measuring and ekf.open_jump is None and ekf.fault_since == 0.0
+
+
+def test_the_end_of_a_step_the_alarm_missed_opens_nothing() -> None:
+    """The fixes stepped 3 thresholds 3 s before the hold's alarm (its onset not classified: nothing opened) and
+    jump back 133 s later, beyond every lookback of `FixJumps.returned`: the jump takes them back towards their
+    level before the hold, so it ends the step rather than opening one, and the hold may end."""
+    ekf = _holding_filter(fixes=180, since=50.0)
+    threshold = ekf._jump_threshold()
+    offset = np.array([3.0 * threshold, 0.0])
+    track = ekf.fix_jumps.track
+    ekf.fix_jumps.track = type(track)(((i, t, y + (offset if t >= 47.0 else 0.0)) for i, t, y in track),
+                                      maxlen=track.maxlen)
+    for k in range(180, 180 + ekf.fix_jumps.span + 1):
+        index = ekf.fix_jumps.add(float(k), -offset if k == 180 else np.zeros(2))
+        measuring = ekf._review_hold_jump(index, TwinEkfRecord(float(k), "fault_hold"))
+    assert not measuring and ekf.open_jump is None and ekf.fault_since == 50.0
