@@ -34,7 +34,7 @@ BACKEND = select_gl_backend()
 
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from skytwin.core.frames import camera_mount_T_body_camera  # noqa: E402
+from skytwin.core.frames import camera_mount_T_body_camera, make_transform, rotation_to_quat_wxyz  # noqa: E402
 from skytwin.core.scenario import stream_rng  # noqa: E402
 from skytwin.fusion.ground_range import GroundRanger  # noqa: E402
 
@@ -84,12 +84,9 @@ def main() -> int:
             position = [rng.uniform(-40.0, 40.0), rng.uniform(-30.0, 30.0), height]
             roll, pitch = rng.uniform(-15.0, 15.0, size=2)
             attitude = Rotation.from_euler("xyz", [roll, pitch, rng.uniform(0.0, 360.0)], degrees=True)
-            T_world_body = np.eye(4)
-            T_world_body[:3, :3], T_world_body[:3, 3] = attitude.as_matrix(), position
-            frame, _truth = camera.render(T_world_body @ MOUNT, 0.05 * k)
-            x, y, z, w = attitude.as_quat()
+            frame, _truth = camera.render(make_transform(attitude.as_matrix(), position) @ MOUNT, 0.05 * k)
             t0 = time.process_time()
-            reading = ranger.measure(frame, np.array([w, x, y, z]))
+            reading = ranger.measure(frame, rotation_to_quat_wxyz(attitude))
             t1 = time.process_time()
             plain = least_squares_height(ranger, frame)
             t2 = time.process_time()

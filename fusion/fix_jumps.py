@@ -71,6 +71,11 @@ class FixJumps:
         deviation = np.abs(shifts - np.median(shifts, axis=0))
         return float(np.mean(MAD_TO_SIGMA * np.median(deviation, axis=0)))
 
+    def level_before(self, t: float) -> np.ndarray | None:
+        """The track's level [m] (the median of the `span` fixes) just before `t` [s], or None."""
+        ys = [y for _i, ti, y in self.track if ti < t][-self.span:]
+        return np.median(ys, axis=0) if ys else None
+
     def time_of(self, index: int) -> float:
         return next((t for i, t, _y in self.track if i == index), float("nan"))
 

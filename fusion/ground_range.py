@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skytwin.core.frames import quat_wxyz_to_rotation
 from skytwin.core.measurements import GroundRange, Intrinsics, RgbdFrame
 
 
@@ -99,10 +100,7 @@ class GroundRanger:
         """ENU up in the optical frame, from the attitude estimate (level if none)."""
         up_body = np.array([0.0, 0.0, 1.0])
         if quat_wxyz is not None:
-            from scipy.spatial.transform import Rotation
-
-            w, x, y, zq = np.asarray(quat_wxyz, float)
-            up_body = Rotation.from_quat([x, y, zq, w]).inv().apply(up_body)
+            up_body = quat_wxyz_to_rotation(quat_wxyz).inv().apply(up_body)
         return self.R_body_camera.T @ up_body
 
     def _ransac(self, points: np.ndarray, tolerance: np.ndarray, up: np.ndarray):

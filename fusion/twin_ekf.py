@@ -553,15 +553,20 @@ class TwinEkf:
         if contacts and self.options.ground_contact_sigma_m is not None:
             self._contact_update(contacts[-1], rec)
 
+    def _height_at(self, t: float, height_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(ν, H) of a height measurement [m] made at `t` [s], before the filter's time: the height then is
+        p_z − v_z·(self.t − t)."""
+        lag = self.t - t
+        H = np.zeros((1, self.n))
+        H[0, 2], H[0, 5] = 1.0, -lag
+        return np.array([height_m - (self.p[2] - lag * self.v[2])]), H
+
     def _range_update(self, reading: GroundRange, rec: TwinEkfRecord) -> None:
         """A ground range: the height at its time is the ground's (`ground_height_m`) plus the range, on the
         height's χ²₁ gate (a plane that is not the ground, a roof or a table, fails it). Through the height's
         correlation with the barometer's bias the bias is measured too: the barometer's drift stays out of
         the height while the ground is in view."""
-        lag = self.t - float(reading.t)
-        H = np.zeros((1, self.n))
-        H[0, 2], H[0, 5] = 1.0, -lag
-        nu = np.array([self.options.ground_height_m + float(reading.range_m) - (self.p[2] - lag * self.v[2])])
+        nu, H = self._height_at(float(reading.t), self.options.ground_height_m + float(reading.range_m))
         Rm = np.array([[float(reading.sigma_m) ** 2]])
         rec.nis_range, _ = self._innovation(nu, H, Rm)
         if rec.nis_range <= self.height_gate:
@@ -572,10 +577,7 @@ class TwinEkf:
         """A ground strike: the height at its time is the ground's (± `ground_contact_sigma_m`), ungated, since
         the strike itself says the filter's height was wrong. Through the height's correlation with the
         barometer's bias, the bias takes the correction too, so the barometer does not pull the height back."""
-        lag = self.t - float(contact.t)
-        H = np.zeros((1, self.n))
-        H[0, 2], H[0, 5] = 1.0, -lag
-        nu = np.array([float(contact.height_m) - (self.p[2] - lag * self.v[2])])
+        nu, H = self._height_at(float(contact.t), float(contact.height_m))
         self._update(nu, H, np.array([[self.options.ground_contact_sigma_m ** 2]]))
         rec.reason = "; ".join(r for r in (rec.reason, f"ground strike at {contact.t:.2f} s: the height was "
                                                         f"{-float(nu[0]):.1f} m above the ground") if r)
@@ -723,14 +725,14 @@ class TwinEkf:
         if index is None or self.open_jump is not None:
             return False
         threshold = self._jump_threshold()
-        before_hold = self._track_level_before(self.fault_since - self.options.rollback_min_s)
+        before_hold = self.fix_jumps.level_before(self.fault_since - self.options.rollback_min_s)
         for i in self.fix_jumps.candidates(self.fault_since, 0.5 * threshold, after_index=self.reviewed_jump):
             measured = self.fix_jumps.shift(i)
             if measured is None or measured[1] < self.fix_jumps.span:
                 return True
             self.reviewed_jump = i
             size = float(np.linalg.norm(measured[0]))
-            level = self._track_level_before(self.fix_jumps.time_of(i))
+            level = self.fix_jumps.level_before(self.fix_jumps.time_of(i))
             towards = before_hold is not None and level is not None and \
                 np.linalg.norm(level + measured[0] - before_hold) <= np.linalg.norm(level - before_hold)
             if size <= threshold or towards or self._undoes_carried(i, measured[0]) or self.fix_jumps.returned(
@@ -743,11 +745,6 @@ class TwinEkf:
                           "recovery waits for it to be undone")
             return True
         return False
-
-    def _track_level_before(self, t: float) -> np.ndarray | None:
-        """The fix track's level [m] (the median of the `FixJumps.span` fixes) just before `t` [s], or None."""
-        ys = [y for _i, ti, y in self.fix_jumps.track if ti < t][-self.fix_jumps.span:]
-        return np.median(ys, axis=0) if ys else None
 
     def _unpaired_jump(self, since_t: float, tolerance_m: float) -> tuple[int, np.ndarray] | None:
         """The largest shift since `since_t` [s] (measured over a full span, more than `tolerance_m`) that no later

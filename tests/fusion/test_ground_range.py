@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from skytwin.core.frames import camera_mount_T_body_camera
+from skytwin.core.frames import (
+    camera_mount_T_body_camera,
+    make_transform,
+    quat_wxyz_to_rotation,
+    rotation_to_quat_wxyz,
+)
 from skytwin.core.measurements import Intrinsics, RgbdFrame
 from skytwin.fusion.ground_range import GroundRanger
 
@@ -23,15 +28,11 @@ def camera():
 
 
 def _quat_wxyz(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.ndarray:
-    x, y, z, w = Rotation.from_euler("xyz", [roll_deg, pitch_deg, yaw_deg], degrees=True).as_quat()
-    return np.array([w, x, y, z])
+    return rotation_to_quat_wxyz(Rotation.from_euler("xyz", [roll_deg, pitch_deg, yaw_deg], degrees=True))
 
 
 def _frame(camera, position, quat_wxyz, t=1.0) -> RgbdFrame:
-    w, x, y, z = quat_wxyz
-    T_world_body = np.eye(4)
-    T_world_body[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
-    T_world_body[:3, 3] = position
+    T_world_body = make_transform(quat_wxyz_to_rotation(quat_wxyz).as_matrix(), position)
     frame, _truth = camera.render(T_world_body @ MOUNT, t)
     return frame
 
