@@ -1,8 +1,9 @@
 """The robust pose graph (`gps_vo_imu`) again, offline, over flights' recorded VIO and fixes, with its options changed.
 
 For each `skytwin run` folder (a study's cells: STUDY/cells/*/seed_*/run) the graph runs as `skytwin fuse
---mode gps_vo_imu --vio trajectories/vo_imu.txt` does (the flight's own VIO output and the dataset's `gps0`; the
-launch pad's height as in the flight), once per row: `default` (today's `PoseGraphOptions`) and one per
+--mode gps_vo_imu --vio VIO` does, on the flight's own VIO output (`trajectories/vo_imu.txt`, its covariance taken
+back to the VIO's marginals, the graph's input in flight), the dataset's `gps0` and the launch pad's height as in
+the flight, once per row: `default` (today's `PoseGraphOptions`) and one per
 `--variant NAME:FIELD=VALUE,...`. The flight's own `gps_vo_imu` (online, on the VIO's keyframes, with the
 magnetometer's heading) is shown as `as flown`; the offline graph is close to it, not equal.
 
@@ -58,22 +59,23 @@ def _rivals(run: Path) -> dict:
     return {"vo_imu": vo["methods"]["vo_imu"]["ate_m"], "gps_imu": methods["gps_imu"]["ate_m"]}
 
 
-def one(job: tuple[Path, str, dict]) -> dict:
+def one(job: tuple[Path, str, dict, bool]) -> dict:
     """One flight and one row: the offline graph's scores (or the flight's own for `as flown`)."""
     from skytwin.flight.closed_loop import takeoff_height_m
     from skytwin.fusion.options import PoseGraphOptions
-    from skytwin.fusion.run import fuse_pose_graph
+    from skytwin.fusion.run import fuse_pose_graph, without_calibration_drift
     from skytwin.fusion.vio_track import VioTrack
     from skytwin.io.trajectory import read_estimates
 
-    run, label, fields = job
+    run, label, fields, raw_vio = job
     rivals = _rivals(run)
     if label == "as flown":
         poses = read_estimates(run / "trajectories" / "gps_vo_imu.txt")
     else:
         options = PoseGraphOptions.model_validate({"takeoff_height_m": takeoff_height_m(), **fields})
-        poses = fuse_pose_graph(run / "dataset", VioTrack.read(run / "trajectories" / "vo_imu.txt"), True,
-                                options).causal
+        vio = VioTrack.read(run / "trajectories" / "vo_imu.txt")
+        vio = vio if raw_vio else without_calibration_drift(vio)
+        poses = fuse_pose_graph(run / "dataset", vio, True, options).causal
     return {"flight": "/".join(run.parts[-3:-1]), "row": label, **_scores(run, poses, rivals)}
 
 
@@ -104,6 +106,9 @@ def main() -> int:
     parser.add_argument("--scenario", help="only the cells of this scenario")
     parser.add_argument("--jobs", type=int, default=2, help="flights run at once (default 2)")
     parser.add_argument("--json", type=Path, help="also write every row here")
+    parser.add_argument("--raw-vio", action="store_true",
+                        help="the flights' vo_imu.cov.csv hold the VIO's marginals alone (flown before `vo_imu` "
+                             "carried its calibration drift)")
     args = parser.parse_args()
     rows = [("as flown", {}), ("default", {})] + [parse_variant(v) for v in args.variant]
     pattern = f"cells/{args.scenario or '*'}/seed_*/run"
@@ -112,7 +117,7 @@ def main() -> int:
     if not runs:
         print(f"{args.path}: no finished run with trajectories/vo_imu.txt", file=sys.stderr)
         return 2
-    jobs = [(run, label, fields) for run in runs for label, fields in rows]
+    jobs = [(run, label, fields, args.raw_vio) for run in runs for label, fields in rows]
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = list(pool.map(one, jobs))
     print("| flight | row | ATE [m] | RMSE outside [m] | NEES (3 dof) | RMS up [m] | RMS horizontal [m] | "

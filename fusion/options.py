@@ -91,6 +91,15 @@ class PoseGraphOptions(StrictModel):
     # on the `paper` tuning flights for 2.5 % more ATE (BENCHMARKS.md, "The pose graph's step faults and its VIO")
     vio_vertical_sigma_per_sqrt_s: float = Field(0.1, ge=0.0)
     tilt_sigma_rad: float = Field(0.01, gt=0.0)  # VIO gravity direction as an attitude factor per keyframe
+    # `vo_imu`'s reported covariance: the VIO's marginals describe its noise, not the calibration it was given,
+    # whose error drifts it steadily (fully correlated, so not a random walk), from zero at its first pose. A
+    # mount rotation error δ tilts the camera's travel: the height drifts by ≈ δ per metre flown horizontally.
+    # σ of that climb [m/m]; the default is the VIO's calibration prior, 1° (`CalibrationOptions.
+    # rotation_prior_sigma_deg`). Then the horizontal drift (scale and intrinsics errors; a yaw error is its
+    # gauge's) per metre of path [m per axis per m], set on tuning flights for a mean NEES of 3 (BENCHMARKS.md,
+    # "The VIO's covariance and its calibration"). The pose graphs read the VIO's own marginals instead
+    vo_imu_climb_per_m: float = Field(0.0175, ge=0.0)
+    vo_imu_horizontal_drift_per_m: float = Field(0.0045, ge=0.0)
     gps_sigma_scale: float = Field(1.0, gt=0.0)  # × eph/epv
     match_max_gap_s: float = Field(0.5, gt=0.0)  # a fix needs VIO poses within this much on both sides
     align_min_baseline_m: float = Field(5.0, gt=0.0)  # horizontal travel before the first 4-DoF alignment

@@ -123,9 +123,11 @@ def vo_imu_in_enu(dataset: str | Path, vio: VioTrack, options: PoseGraphOptions 
     """`vo_imu`: the VIO's own estimates. If the dataset has usable GPS, re-expressed in ENU by one 4-DoF
     (yaw + translation) fit over the fixes up to the first `align_min_baseline_m` of travel (a rigid
     change of frame: the trajectory's shape is the VIO's; it is scored SE(3)-aligned anyway). Otherwise
-    written in the VIO's frame unchanged."""
+    written in the VIO's frame unchanged. The covariance is the VIO's marginal plus the drift its calibration
+    error allows (`calibration_drift_variance`)."""
     o = options or PoseGraphOptions()
-    estimates = [_estimate(vio, k, gtsam.Pose3()) for k in range(len(vio))]
+    drift = calibration_drift_variance(vio, o)
+    estimates = [_estimate(vio, k, gtsam.Pose3(), drift[k]) for k in range(len(vio))]
     reader = EurocReader(dataset)
     if not reader.has("gps0"):
         return FusionResult("vo_imu", estimates, [], [], {"frame": "vio"})
@@ -149,16 +151,41 @@ def vo_imu_in_enu(dataset: str | Path, vio: VioTrack, options: PoseGraphOptions 
         if len(z) >= o.align_min_fixes and np.linalg.norm((z - z[0])[:, :2], axis=1).max() >= o.align_min_baseline_m:
             yaw, t = fit_yaw_translation(np.array(pairs_p), z, np.array(weights))
             a = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), t)
-            return FusionResult("vo_imu", [_estimate(vio, k, a) for k in range(len(vio))], [], [],
+            return FusionResult("vo_imu", [_estimate(vio, k, a, drift[k]) for k in range(len(vio))], [], [],
                                 {"frame": "enu", "aligned_on_fixes": len(z), **_gps_report_dict(report)})
     log.warning("vo_imu: the GPS never moved far enough to fix the ENU frame; written in the VIO frame")
     return FusionResult("vo_imu", estimates, [], [], {"frame": "vio"})
 
 
-def _estimate(vio: VioTrack, k: int, a: gtsam.Pose3) -> PoseEstimate:
+def calibration_drift_variance(vio: VioTrack, options: PoseGraphOptions) -> np.ndarray:
+    """N×3 variances [m²] (x, y, z; yaw-invariant, so the same in the VIO's frame and in ENU) that `vo_imu`
+    adds to the VIO's marginals: the drift its calibration error allows, from zero at its first pose (its
+    gauge) growing with the path the VIO itself reports: σ_z = `vo_imu_climb_per_m` × the horizontal
+    path, σ_x = σ_y = `vo_imu_horizontal_drift_per_m` × the 3-D path. Only the `vo_imu` output carries it;
+    the pose graphs read the VIO's own marginals (`without_calibration_drift` takes it off a written track)."""
+    positions = np.array([pose.translation() for pose in vio.poses]).reshape(-1, 3)
+    steps = np.diff(positions, axis=0)
+    path = np.r_[0.0, np.cumsum(np.linalg.norm(steps, axis=1))]
+    path_horizontal = np.r_[0.0, np.cumsum(np.linalg.norm(steps[:, :2], axis=1))]
+    sigma_h = options.vo_imu_horizontal_drift_per_m * path
+    sigma_z = options.vo_imu_climb_per_m * path_horizontal
+    return np.column_stack([sigma_h ** 2, sigma_h ** 2, sigma_z ** 2])
+
+
+def without_calibration_drift(vio: VioTrack, options: PoseGraphOptions | None = None) -> VioTrack:
+    """A `vo_imu` track as written by `skytwin run` (`trajectories/vo_imu.txt`) back to the VIO's own marginals,
+    the input the pose graphs had in flight: `calibration_drift_variance` taken off again."""
+    cov = vio.cov.copy()
+    cov[:, [0, 1, 2], [0, 1, 2]] -= calibration_drift_variance(vio, options or PoseGraphOptions())
+    return VioTrack(vio.t.copy(), list(vio.poses), cov, vio.source)
+
+
+def _estimate(vio: VioTrack, k: int, a: gtsam.Pose3, drift_var: np.ndarray) -> PoseEstimate:
     pose = a.compose(vio.poses[k])
     cov = vio.cov[k]
     if np.isfinite(cov).all():
+        cov = cov.copy()
+        cov[[0, 1, 2], [0, 1, 2]] += drift_var
         tangent = world_to_tangent(cov, vio.poses[k].rotation().matrix())
         cov = tangent_to_world(tangent, pose.rotation().matrix())
     q = pose.rotation().toQuaternion()

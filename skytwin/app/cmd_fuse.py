@@ -19,7 +19,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--mode", required=True, choices=MODES, help="which fusion to run (see the verb's description)")
     parser.add_argument("--out", required=True, metavar="TRAJ", help="causal trajectory to write (TUM)")
     parser.add_argument("--smoothed-out", metavar="FILE", help="also write the final smoothed trajectory")
-    parser.add_argument("--vio", metavar="TRAJ", help="a VIO trajectory (TUM + .cov.csv) instead of running it")
+    parser.add_argument("--vio", metavar="TRAJ", help="a VIO trajectory (TUM + .cov.csv, as `skytwin vio` writes it) "
+                        "instead of running it; a run's trajectories/vo_imu.txt also carries the drift its "
+                        "calibration allows, which the graphs would count as VIO noise")
     parser.add_argument("--gps-bias-share", type=float, metavar="F",
                         help="gps_imu: share of the receiver's eph²/epv² that is a slow bias, in (0, 1) "
                         "(default: estimated from the log)")

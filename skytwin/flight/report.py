@@ -385,7 +385,8 @@ def write_report(out: Path, scenario, metrics: dict, results: list[MethodResult]
           f"> **How this flight was closed.** {note}", "", "## Metrics", "", metrics_table(metrics), "",
           "ATE is evo's APE translation RMSE, unaligned in ENU for methods using GPS, SE(3)-aligned for vo_imu. "
           "NEES is the mean position NEES (3 dof: 3 = consistent, larger = over-confident), in each method's "
-          "own frame (vo_imu: its gauge, anchored at its first pose); the naive graph is over-confident by "
+          "own frame (vo_imu: its gauge, anchored at its first pose, its covariance the VIO's marginals plus the "
+          "drift its calibration prior allows); the naive graph is over-confident by "
           "design (white GPS noise, no fault handling). Fault columns are "
           "inside the scenario's GPS fault windows that fall in the flight (– if none). The estimators read only "
           "sensor streams (live in the loop; the same streams are in `dataset/mav0/`), never truth; truth is "
