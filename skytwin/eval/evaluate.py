@@ -64,6 +64,9 @@ class MethodResult:
     error: np.ndarray  # N×3, the ate_m error vectors [m]
     sigma: np.ndarray | None  # N×3 position 1-σ [m], or None
     aligned: bool
+    #: N×3, the error the covariance describes [m]: `error` in ENU; a VIO's in its gauge (anchored at its first
+    #: pose), where its `sigma` is given and its NEES scored
+    covariance_error: np.ndarray | None = None
 
 
 def declared_frame(name: str, frames: dict[str, str] | None = None, source: str | Path | None = None) -> str:
@@ -124,20 +127,21 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         rot = Rotation.from_matrix(R) * Rotation.from_quat(q_est[:, [1, 2, 3, 0]])
         q_for_rpe = rot.as_quat()[:, [3, 0, 1, 2]]
     p_for_rpe = p_aligned if aligned else p_est
-    sigma, nees_mean = None, None
+    sigma, nees_mean, covariance_error = None, None, None
     if track.covariance_rows:
         matched = track.matched[assoc.i_est]
         if matched.all():
             c3 = track.covariance[assoc.i_est][:, :3, :3]
             if aligned:
                 c3 = R @ c3 @ R.T
-            sigma = np.sqrt(np.clip(np.einsum("nii->ni", c3), 0, None))
             nees_err, nees_cov = err, c3
             if aligned:  # in the method's own gauge: anchored at its first pose, where its covariance starts
                 Ra, ta = anchor_at_first_pose(p_est[0], q_est[0], p_ref[0], q_ref[0])
                 nees_err = translation_errors(p_est @ Ra.T + ta, p_ref)
                 c_raw = track.covariance[assoc.i_est][:, :3, :3]
                 nees_cov = Ra @ c_raw @ Ra.T
+            sigma = np.sqrt(np.clip(np.einsum("nii->ni", nees_cov), 0, None))
+            covariance_error = nees_err
             values = nees(nees_err, nees_cov)
             if np.isfinite(values).any():
                 nees_mean = float(np.nanmean(values))
@@ -158,7 +162,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         "camera_fault_windows": _window_stats(norms, window_mask(t, camera_windows or [])),
         **coverage(traj.t, t, truth.t),
     }
-    return MethodResult(name, metrics, t, err, sigma, aligned)
+    return MethodResult(name, metrics, t, err, sigma, aligned, covariance_error)
 
 
 def _after_faults(t: np.ndarray, norms: np.ndarray, inside: np.ndarray, windows: list[tuple[float, float]],

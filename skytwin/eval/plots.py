@@ -1,7 +1,8 @@
 """Plots of scored trajectories (matplotlib Agg), after the paper's Fig. 13–15.
 
 - `error_over_time.png`: every method's position error norm [m] over time, fault windows shaded;
-- `NAME_sigma.png`: per axis (E, N, U) the error [m] against the estimate's ±1σ and ±3σ envelope.
+- `NAME_sigma.png`: per axis (E, N, U) the error [m] against the estimate's ±1σ and ±3σ envelope: the error its
+  covariance describes, in ENU, or for a VIO in its gauge (anchored at its first pose), as its NEES is scored.
 """
 
 from __future__ import annotations
@@ -44,19 +45,20 @@ def plot_results(results: list[MethodResult], windows: list[tuple[float, float]]
     plt.close(fig)
     written.append(path)
     for r in results:
+        error = r.error if r.covariance_error is None else r.covariance_error
         fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
         for axis, (ax, label) in enumerate(zip(axes, ("east", "north", "up"), strict=True)):
             _shade(ax, windows)
-            ax.plot(r.t, r.error[:, axis], color="k", lw=0.9, label="error")
+            ax.plot(r.t, error[:, axis], color="k", lw=0.9, label="error" + (" (its gauge)" if r.aligned else ""))
             if r.sigma is not None:
                 s = r.sigma[:, axis]
                 ax.fill_between(r.t, -3 * s, 3 * s, color="tab:blue", alpha=0.12, label="±3σ")
                 ax.fill_between(r.t, -s, s, color="tab:blue", alpha=0.3, label="±1σ")
-            finite = np.abs(r.error[:, axis])
+            finite = np.abs(error[:, axis])
             if r.sigma is not None:
                 finite = np.concatenate([finite, 3 * r.sigma[:, axis][np.isfinite(r.sigma[:, axis])]])
             if len(finite):  # the first seconds before alignment can carry huge σ: don't let them set the scale
-                limit = 1.1 * max(float(np.percentile(finite, 98)), float(np.abs(r.error[:, axis]).max()), 1e-3)
+                limit = 1.1 * max(float(np.percentile(finite, 98)), float(np.abs(error[:, axis]).max()), 1e-3)
                 ax.set_ylim(-limit, limit)
             ax.set_ylabel(f"{label} [m]")
             ax.grid(alpha=0.3)

@@ -189,3 +189,14 @@ def test_vio_nees_is_scored_in_its_own_gauge(dataset, tmp_path):
         path = _drifting_vio(dataset, tmp_path / f"drift{s}" / "vo_imu.txt", s)
         values.append(evaluate(dataset, [path])[0]["methods"]["vo_imu"]["nees_mean"])
     assert 2.0 < np.median(values) < 4.5, values  # one random walk's mean NEES spreads widely: the median
+
+
+def test_a_vio_is_plotted_against_its_covariance_in_its_own_gauge(dataset, tmp_path):
+    """The sigma plot's error is the one the covariance describes: for a VIO, anchored at its first pose (zero
+    there, where its covariance starts), not the SE(3)-aligned error of its ATE."""
+    path = _drifting_vio(dataset, tmp_path / "drift" / "vo_imu.txt", 0)
+    result = evaluate(dataset, [path])[1][0]
+    assert result.aligned and result.covariance_error is not None
+    np.testing.assert_allclose(result.covariance_error[0], 0.0, atol=1e-6)
+    assert np.abs(result.error[0]).max() > 1e-3  # the whole-trajectory fit leaves the first pose off
+    assert np.all(result.sigma[0] < 1e-4)  # the drift's covariance is zero at the first pose too
