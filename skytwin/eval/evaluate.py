@@ -131,15 +131,11 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
     if track.covariance_rows:
         matched = track.matched[assoc.i_est]
         if matched.all():
-            c3 = track.covariance[assoc.i_est][:, :3, :3]
-            if aligned:
-                c3 = R @ c3 @ R.T
-            nees_err, nees_cov = err, c3
+            nees_err, nees_cov = err, track.covariance[assoc.i_est][:, :3, :3]
             if aligned:  # in the method's own gauge: anchored at its first pose, where its covariance starts
                 Ra, ta = anchor_at_first_pose(p_est[0], q_est[0], p_ref[0], q_ref[0])
                 nees_err = translation_errors(p_est @ Ra.T + ta, p_ref)
-                c_raw = track.covariance[assoc.i_est][:, :3, :3]
-                nees_cov = Ra @ c_raw @ Ra.T
+                nees_cov = Ra @ nees_cov @ Ra.T
             sigma = np.sqrt(np.clip(np.einsum("nii->ni", nees_cov), 0, None))
             covariance_error = nees_err
             values = nees(nees_err, nees_cov)

@@ -45,11 +45,12 @@ def plot_results(results: list[MethodResult], windows: list[tuple[float, float]]
     plt.close(fig)
     written.append(path)
     for r in results:
-        error = r.error if r.covariance_error is None else r.covariance_error
+        in_gauge = r.aligned and r.covariance_error is not None
+        error = r.covariance_error if r.covariance_error is not None else r.error
         fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
         for axis, (ax, label) in enumerate(zip(axes, ("east", "north", "up"), strict=True)):
             _shade(ax, windows)
-            ax.plot(r.t, error[:, axis], color="k", lw=0.9, label="error" + (" (its gauge)" if r.aligned else ""))
+            ax.plot(r.t, error[:, axis], color="k", lw=0.9, label="error" + (" (its gauge)" if in_gauge else ""))
             if r.sigma is not None:
                 s = r.sigma[:, axis]
                 ax.fill_between(r.t, -3 * s, 3 * s, color="tab:blue", alpha=0.12, label="±3σ")
