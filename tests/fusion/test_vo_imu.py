@@ -8,6 +8,7 @@ from skytwin.core.measurements import PoseEstimate
 from skytwin.fusion.options import PoseGraphOptions
 from skytwin.fusion.run import calibration_drift_variance, vo_imu_in_enu, without_calibration_drift
 from skytwin.fusion.vio_track import VioTrack
+from skytwin.io.writer import IMU_HEADER
 
 TILT = np.radians(1.0)  # the VIO's calibration prior: a 1° mount error tilts its travel by 1°
 RAW_VAR = 1e-4  # the marginals' position variance [m²]: 1 cm, as a smoother says of itself
@@ -27,8 +28,7 @@ def imu_only_dataset(root):
     """A dataset folder with an IMU and no GPS: `vo_imu` then stays in the VIO's frame."""
     imu = root / "mav0" / "imu0"
     imu.mkdir(parents=True)
-    (imu / "data.csv").write_text("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
-                                  "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n0,0,0,0,0,0,9.81\n")
+    (imu / "data.csv").write_text(f"{IMU_HEADER}\n0,0,0,0,0,0,9.81\n")
     return root
 
 
