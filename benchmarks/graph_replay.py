@@ -5,7 +5,9 @@ For each `skytwin run` folder (a study's cells: STUDY/cells/*/seed_*/run) the gr
 back to the VIO's marginals, the graph's input in flight), the dataset's `gps0` and the launch pad's height as in
 the flight, once per row: `default` (today's `PoseGraphOptions`) and one per
 `--variant NAME:FIELD=VALUE,...`. The flight's own `gps_vo_imu` (online, on the VIO's keyframes, with the
-magnetometer's heading) is shown as `as flown`; the offline graph is close to it, not equal.
+magnetometer's heading) is shown as `as flown`; the offline graph is close to it, not equal. The depth camera's
+ground ranges the flight measured (recorded in `trajectories/gps_vo_imu_twin.inputs.npz`) are given to every row;
+`--variant noranges:ground_range=false` is the graph without them.
 
 Scored with skytwin's evaluation in ENU (no alignment): ATE, the RMSE outside the fault windows, the mean
 NEES (3 dof), the vertical and horizontal RMS, and the paper's ordering, ATE / min(`vo_imu`, `gps_imu`), with
@@ -59,6 +61,18 @@ def _rivals(run: Path) -> dict:
     return {"vo_imu": vo["methods"]["vo_imu"]["ate_m"], "gps_imu": methods["gps_imu"]["ate_m"]}
 
 
+def recorded_ranges(run: Path) -> list:
+    """The ground ranges the flight measured (its twin EKF's input recording; none in flights before them)."""
+    from skytwin.core.measurements import GroundRange
+    from skytwin.io.ekf_inputs import read_ekf_inputs
+
+    path = run / "trajectories" / "gps_vo_imu_twin.inputs.npz"
+    if not path.is_file():
+        return []
+    steps, _options = read_ekf_inputs(path)
+    return [s for step in steps for s in step[4] if isinstance(s, GroundRange)]
+
+
 def one(job: tuple[Path, str, dict, bool]) -> dict:
     """One flight and one row: the offline graph's scores (or the flight's own for `as flown`)."""
     from skytwin.flight.closed_loop import takeoff_height_m
@@ -75,7 +89,7 @@ def one(job: tuple[Path, str, dict, bool]) -> dict:
         options = PoseGraphOptions.model_validate({"takeoff_height_m": takeoff_height_m(), **fields})
         vio = VioTrack.read(run / "trajectories" / "vo_imu.txt")
         vio = vio if raw_vio else without_calibration_drift(vio)
-        poses = fuse_pose_graph(run / "dataset", vio, True, options).causal
+        poses = fuse_pose_graph(run / "dataset", vio, True, options, recorded_ranges(run)).causal
     return {"flight": "/".join(run.parts[-3:-1]), "row": label, **_scores(run, poses, rivals)}
 
 

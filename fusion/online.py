@@ -8,8 +8,9 @@ magnetometer samples go in as they happen; `estimate(t, method)` returns the cau
   so the VIO sees exactly the time-ordered stream it sees offline, even when frames arrive late (the
   renderer delivers a frame one camera period after its time of validity).
 - **Pose graphs** (`GpsVioGraph`, robust and naive): they grow with the VIO's keyframes and the fixes
-  (`VioTrack.append`, `GpsTrack.append_fix`) and step with `step_keyframe`, the same stepping as their
-  offline `run()`, so the keyframe outputs here equal the offline ones on the same keyframes and fixes.
+  (`VioTrack.append`, `GpsTrack.append_fix`), and the robust one with the depth camera's ground ranges
+  (`add_range`), and step with `step_keyframe`, the same stepping as their offline `run()`, so the keyframe
+  outputs here equal the offline ones on the same keyframes, fixes and ranges.
 - **Between keyframes**: the last keyframe's ENU pose carried forward by the VIO's IMU propagation,
   `T_enu_body(t) = T_enu_body(k) · V_k⁻¹ · V(t)` (V: VIO frame), with the VIO's velocity rotated into
   ENU; the queued IMU samples after the VIO's last one are integrated ahead (gtsam preintegration).
@@ -32,7 +33,7 @@ import gtsam
 import numpy as np
 
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import GpsFix, ImuSample, MagSample, PoseEstimate
+from skytwin.core.measurements import GpsFix, GroundRange, ImuSample, MagSample, PoseEstimate
 from skytwin.core.methods import METHODS
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.gps import GpsTrack
@@ -119,6 +120,12 @@ class OnlineGpsVio:
             return
         for graph in self.graphs.values():
             graph.push_fix(len(self.gps) - 1)
+
+    def add_range(self, reading: GroundRange) -> None:
+        """The depth camera's ground range of a frame already added (`add_frame`); the graphs that take ranges
+        (the robust one, `PoseGraphOptions.ground_range`) use it from their next keyframe on."""
+        for graph in self.graphs.values():
+            graph.push_range(reading)
 
     def add_frame(self, frame, force_keyframe: bool = False) -> PoseEstimate | None:
         """An RGB-D frame (`RgbdFrame`); returns the VIO keyframe estimate if it became one."""

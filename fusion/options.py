@@ -128,3 +128,11 @@ class PoseGraphOptions(StrictModel):
     #: VIO → ENU vertical offset, which a single-frequency GPS knows only to its epv (2–3 m)
     takeoff_height_m: float | None = None
     takeoff_height_sigma_m: float = Field(0.1, gt=0.0)
+    #: the robust graph takes the depth camera's ground ranges (`GroundRange`, pushed by the caller) as the body's
+    #: height above the ground, whose ENU height is `ground_height_m` (the flat site's survey, the same prior the
+    #: twin EKF is given): the graph's second vertical reference, besides the receiver's epv, against the VIO's
+    #: climb. At most one every `ground_range_period_s`, on a χ²₁ gate at `gate_chi2_p` (a roof fails it), with
+    #: the Huber kernel. The naive graph (the paper's) takes none
+    ground_range: bool = True
+    ground_height_m: float = 0.0
+    ground_range_period_s: float = Field(0.5, gt=0.0)

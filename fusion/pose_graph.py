@@ -15,6 +15,12 @@ Factors:
 - GPS: for a fix at time t_f between keyframes k and k+1 (time alignment: the VIO is interpolated at the
   fix's time of validity; a fix without VIO poses within `match_max_gap_s` on both sides is dropped), a
   CustomFactor on (A, X_k) with residual A·(X_k·δ).t − z, δ = V_k⁻¹ V(t_f), covariance diag(eph², eph², epv²).
+- ground ranges (robust mode, `ground_range`): the depth camera's height above the ground plane at t_r, at most one
+  every `ground_range_period_s`, as a CustomFactor on (A, X_k) with residual (A·(X_k·δ)).t_z − (ground + range),
+  its σ the range's own, Huber, after a χ²₁ gate on its innovation (a roof or a table fails it). The VIO's climb
+  (a mount rotation error tilts its travel) and the receiver's slow vertical error are otherwise told apart by
+  nothing; the ground is. A range is used once the VIO keyframe after it is in the graph and a later one is being
+  added (the same order online, where the range of a frame arrives after that frame's keyframe, and offline).
 
 A is first initialised in closed form (4-DoF) once the GPS has moved `align_min_baseline_m`; the
 buffered fixes then enter the graph. Online: a keyframe enters when the VIO delivers it, a fix when it
@@ -53,7 +59,7 @@ import numpy as np
 from gtsam.symbol_shorthand import A, G, X
 
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import PoseEstimate
+from skytwin.core.measurements import GroundRange, PoseEstimate
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.fix_jumps import LOOKBACKS_S, UNDO_FRACTION, FixJumps
@@ -101,6 +107,18 @@ def _gps_error_function(z: np.ndarray, delta: gtsam.Pose3, with_bias: bool):
             if with_bias:
                 H[2] = np.eye(3)
         return h - z
+    return error
+
+
+def _height_error_function(z: float, delta: gtsam.Pose3):
+    """(A·(X·δ)).t_z − z: the ENU height of the interpolated body pose against a ground range's [m]."""
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, H) -> np.ndarray:
+        keys = this.keys()
+        h, H_a, H_x = gps_prediction(values.atPose3(keys[0]), values.atPose3(keys[1]), delta)
+        if H is not None:
+            H[0] = H_a[2:3]
+            H[1] = H_x[2:3]
+        return np.array([h[2] - z])
     return error
 
 
@@ -169,6 +187,11 @@ class GpsVioGraph:
         self._tracked: tuple[int, np.ndarray, np.ndarray] | None = None  # (fix, z ENU, VIO position) last tracked
         self.open_step: tuple[int, np.ndarray, float, float] | None = None  # (index, shift [m], t [s], tolerance)
         self._innovations: deque[tuple[int, np.ndarray]] = deque(maxlen=self.jumps.keep)  # (index, ν_h [m])
+        self._pending_ranges: list[GroundRange] = []  # ground ranges pushed, not yet due
+        self.range_gate = ChiSquareGate(self.o.gate_chi2_p, dof=1)
+        self.last_range_t = -np.inf  # the last range taken into the graph [s]
+        #: what became of each ground range pushed: used, gated, unaligned, unmatched, skipped (the period)
+        self.range_decisions: dict[str, int] = {}
 
     # -- noise models -------------------------------------------------------------------------------------
     def _between_noise(self, k: int) -> gtsam.noiseModel.Base:
@@ -539,6 +562,55 @@ class GpsVioGraph:
         return PoseEstimate(float(self.vio.t[k]), pose.translation(), _quat_wxyz(pose.rotation()), cov,
                             status=status)
 
+    # -- ground ranges ------------------------------------------------------------------------------------
+    def push_range(self, reading: GroundRange) -> None:
+        """Queue a ground range (robust mode with `ground_range` only; otherwise ignored). Pushed in time order."""
+        if self.o.robust and self.o.ground_range:
+            self._pending_ranges.append(reading)
+
+    def _range_due(self, t_r: float, t_now: float) -> bool:
+        """The keyframe at or after t_r is in the graph, and a later time is being stepped."""
+        n = self.n_keyframes
+        after = int(np.searchsorted(self.vio.t[:n], t_r, side="left"))
+        return after < n and float(self.vio.t[after]) < t_now
+
+    def _use_due_ranges(self, t_now: float) -> None:
+        while self._pending_ranges and self._range_due(float(self._pending_ranges[0].t), t_now):
+            self._add_range(self._pending_ranges.pop(0))
+
+    def _decide_range(self, decision: str) -> None:
+        self.range_decisions[decision] = self.range_decisions.get(decision, 0) + 1
+
+    def _add_range(self, reading: GroundRange) -> None:
+        t_r = float(reading.t)
+        if t_r - self.last_range_t < self.o.ground_range_period_s - 1e-6:
+            self._decide_range("skipped")
+            return
+        match = self.vio.bracket(t_r, self.o.match_max_gap_s)
+        if match is None:
+            self._decide_range("unmatched")
+            return
+        if not self.aligned:  # A's height is the launch pad's until then; nothing to tie a range to
+            self._decide_range("unaligned")
+            return
+        self.last_range_t = t_r
+        k, alpha = match
+        delta = self.vio.relative(k, alpha)
+        z = self.o.ground_height_m + float(reading.range_m)
+        h, H_a, H_x = gps_prediction(self.est.atPose3(ALIGN_KEY), self.est.atPose3(X(k)), delta)
+        J = np.hstack([H_a[2], H_x[2]])
+        P = self.isam.jointMarginalCovariance([ALIGN_KEY, X(k)]).fullMatrix()
+        S = np.array([[float(J @ P @ J) + float(reading.sigma_m) ** 2]])
+        if not self.range_gate.passes(np.array([z - h[2]]), S):
+            self._decide_range("gated")
+            return
+        noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(self.o.huber_k),
+                                               gtsam.noiseModel.Isotropic.Sigma(1, float(reading.sigma_m)))
+        graph = gtsam.NonlinearFactorGraph()
+        graph.add(gtsam.CustomFactor(noise, [ALIGN_KEY, X(k)], _height_error_function(z, delta)))
+        self._update(graph)
+        self._decide_range("used")
+
     # -- driver (the same stepping offline and online) -----------------------------------------------------
     def push_fix(self, fix: int) -> None:
         """Queue fix `fix` of the GPS track; it is used once due: it has arrived (t_f + latency) and the VIO
@@ -563,6 +635,7 @@ class GpsVioGraph:
         due at its time; returns its causal ENU estimate (None before anything ties the VIO to ENU)."""
         t_k = float(self.vio.t[k])
         self._use_due_fixes(t_k, inclusive=False)
+        self._use_due_ranges(t_k)
         self.add_keyframe(k)
         self._use_due_fixes(t_k, inclusive=True)
         if self.a_guess is not None or self.aligned:
@@ -578,6 +651,8 @@ class GpsVioGraph:
             else:
                 self.add_fix(fix)
         self._pending_fixes.clear()
+        self._use_due_ranges(np.inf)
+        self._decide_range_leftovers()
         if not self.aligned:
             raise FusionError("pose graph: the GPS never moved far enough to align the VIO with ENU "
                               f"({self.o.align_min_baseline_m} m horizontally over ≥ {self.o.align_min_fixes} "
@@ -590,11 +665,21 @@ class GpsVioGraph:
         decisions: dict[str, int] = {}
         for r in self.records:
             decisions[r.decision] = decisions.get(r.decision, 0) + 1
-        return PoseGraphResult([], smoothed, self.records, {"fix_decisions": decisions,
-                                                            "drift_detection_from_s": self.drift_armed_t})
+        stats = {"fix_decisions": decisions, "drift_detection_from_s": self.drift_armed_t}
+        if self.range_decisions:
+            stats["ground_ranges"] = dict(sorted(self.range_decisions.items()))
+        return PoseGraphResult([], smoothed, self.records, stats)
 
-    def run(self) -> PoseGraphResult:
-        """Offline: every keyframe and fix of the two tracks, in the online order."""
+    def _decide_range_leftovers(self) -> None:
+        for _reading in self._pending_ranges:  # after the last keyframe: nothing to tie them to
+            self._decide_range("unmatched")
+        self._pending_ranges.clear()
+
+    def run(self, ranges: list[GroundRange] | tuple[GroundRange, ...] = ()) -> PoseGraphResult:
+        """Offline: every keyframe and fix of the two tracks (and the ground ranges given, in time order), in the
+        online order."""
+        for reading in ranges:
+            self.push_range(reading)
         for fix in range(len(self.gps)):
             self.push_fix(fix)
         causal = [out for k in range(len(self.vio)) if (out := self.step_keyframe(k)) is not None]

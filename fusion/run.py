@@ -8,6 +8,7 @@ Running the VIO itself is the caller's job (skytwin.app); here a VIO track comes
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import gtsam
 import numpy as np
 
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import PoseEstimate
+from skytwin.core.measurements import GroundRange, PoseEstimate
 from skytwin.core.methods import FUSE_MODES
 from skytwin.fusion.align import fit_yaw_translation
 from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
@@ -107,13 +108,15 @@ def fuse_gps_imu(dataset: str | Path, options: GpsImuOptions | None = None) -> F
 
 
 def fuse_pose_graph(dataset: str | Path, vio: VioTrack, robust: bool = True,
-                    options: PoseGraphOptions | None = None) -> FusionResult:
-    """`gps_vo_imu` (robust=True) or `gps_vo_imu_naive` over a VIO track of the dataset."""
+                    options: PoseGraphOptions | None = None,
+                    ranges: Sequence[GroundRange] = ()) -> FusionResult:
+    """`gps_vo_imu` (robust=True) or `gps_vo_imu_naive` over a VIO track of the dataset, with the depth camera's
+    ground ranges if the caller has them (a dataset does not hold them: they are measured in flight)."""
     reader = EurocReader(dataset)
     gps, report = load_gps(reader)
     require_overlap(vio.t, gps.t, vio.source, "the GPS fixes")
     options = (options or PoseGraphOptions()).model_copy(update={"robust": robust})
-    result = GpsVioGraph(vio, gps, options).run()
+    result = GpsVioGraph(vio, gps, options).run(ranges)
     mode = "gps_vo_imu" if robust else "gps_vo_imu_naive"
     return FusionResult(mode, result.causal, result.smoothed, result.fixes, {**_gps_report_dict(report),
                                                                              **result.stats})

@@ -16,7 +16,7 @@ physics step, in hook order:
 - **camera** (20 Hz): the frame is rendered now and delivered one camera period later (the renderer's
   pipeline): recorded and handed to the online VIO then; every `GroundRangeOptions.period_s` its depth's
   ground plane (`skytwin.fusion.ground_range`, at the twin EKF's latest attitude) is a `GroundRange` for the
-  twin EKF, beside the barometer's samples.
+  twin EKF, beside the barometer's samples, and for the robust pose graph (`gps_vo_imu`).
 
 Until the online estimator has its first ENU estimate (the VIO's first keyframe and the first GPS fix,
 ≈ 0.3 s), the vehicle waits on the ground with its motors off (`EstimateSource.ready`).
@@ -312,7 +312,8 @@ class ClosedLoop:
             self.baro.append(GroundContact(float(t), self.pad_height_m))
 
     def on_frame(self, frame, last: bool) -> None:
-        """The VIO's frame; and, when due, its ground range for the twin EKF (the EKF's latest attitude)."""
+        """The VIO's frame; and, when due, its ground range (at the twin EKF's latest attitude) for the twin EKF and
+        the robust pose graph."""
         self.estimator.add_frame(frame, force_keyframe=last)
         if frame.t - self.last_range_t < self.ranger.options.period_s - 1e-6:
             return
@@ -322,6 +323,7 @@ class ClosedLoop:
         if reading is not None:
             self.ground_ranges += 1
             self.baro.append(reading)
+            self.estimator.add_range(reading)
 
     def on_setpoint(self, t: float, d) -> None:
         setpoint = self.rig.trajectory.setpoint(t)

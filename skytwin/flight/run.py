@@ -350,7 +350,9 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
     scored = flight.t >= SCORE_AFTER_S
     predictors = {name: _rms_finite(pred[scored] - flight.truth[scored])
                   for name, pred in (("twin", flight.twin_prediction), ("setpoint", flight.setpoint_prediction))}
-    ranges = {"measured": int(flight.ground_ranges), "used": sum(r.range_used for r in flight.ekf_records)}
+    graph_ranges = flight.online.stats.get("gps_vo_imu", {}).get("ground_ranges", {})
+    ranges = {"measured": int(flight.ground_ranges), "used": sum(r.range_used for r in flight.ekf_records),
+              "gps_vo_imu_used": int(graph_ranges.get("used", 0))}
     settings = {"scenario": scenario.name, "seed": scenario.seed, "duration_s": scenario.duration_s,
                 "realtime": options.realtime, "ekf_measurement": options.measurement,
                 "wind_mean_m_s": round(flight.wind_mean_m_s, 3),
@@ -369,7 +371,8 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
                                             f"{g.ekf_height_m:.1f} m above the pad)"
                                             for g in flight.ground_strikes) or "none",
                 "ground_ranges": (f"{ranges['measured']} from the depth camera's ground plane, {ranges['used']} "
-                                  f"inside the twin EKF's height gate")}
+                                  f"inside the twin EKF's height gate, {ranges['gps_vo_imu_used']} in the robust "
+                                  "pose graph (one every 0.5 s at most)")}
     summary = {"control": "gps_vo_imu_twin", "ekf_measurement": options.measurement,
                "armed_at_s": round(float(flight.armed_at_s), 3),
                "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE,

@@ -16,7 +16,7 @@ from skytwin.fusion.pose_graph import GpsVioGraph
 from skytwin.fusion.vio_track import VioTrack
 from skytwin.vio.options import VioConfig
 
-from .test_pose_graph import make_gps, make_vio
+from .test_pose_graph import ground_ranges, make_gps, make_vio
 
 
 def _estimates(vio: VioTrack) -> list[PoseEstimate]:
@@ -30,15 +30,17 @@ def _estimates(vio: VioTrack) -> list[PoseEstimate]:
 @pytest.mark.parametrize("robust", [True, False])
 def test_online_stepping_equals_the_offline_run(robust) -> None:
     ramp = lambda t: np.column_stack([np.clip(t - 20.0, 0.0, None) * 0.2, 0 * t, 0 * t])  # noqa: E731
-    vio, gps = make_vio(40.0), make_gps(40.0, noise=0.3, offsets=ramp)
+    vio, gps = make_vio(40.0, drift_per_s=(0.0, 0.0, 0.02)), make_gps(40.0, noise=0.3, offsets=ramp)
+    ranges = ground_ranges(40.0)
     options = PoseGraphOptions(robust=robust)
-    offline = GpsVioGraph(vio, gps, options).run()
+    offline = GpsVioGraph(vio, gps, options).run(ranges)
 
     track, fixes = VioTrack.empty(), GpsTrack.empty(gps.origin, gps.latency_s)
     graph = GpsVioGraph(track, fixes, options)
-    online, next_fix = [], 0
+    online, next_fix, next_range = [], 0, 0
     for estimate in _estimates(vio):
-        # fixes are pushed as they arrive (t_f + latency ≤ now), the keyframe when the VIO delivers it
+        # fixes are pushed as they arrive (t_f + latency ≤ now), the keyframe when the VIO delivers it, and a
+        # frame's ground range after that frame (as the closed loop measures it once the VIO has had the frame)
         while next_fix < len(gps) and gps.t[next_fix] + gps.latency_s <= estimate.t:
             fixes.t, fixes.enu, fixes.sigma = gps.t[:next_fix + 1], gps.enu[:next_fix + 1], gps.sigma[:next_fix + 1]
             graph.push_fix(next_fix)
@@ -47,6 +49,9 @@ def test_online_stepping_equals_the_offline_run(robust) -> None:
         out = graph.step_keyframe(len(track) - 1)
         if out is not None:
             online.append(out)
+        while next_range < len(ranges) and ranges[next_range].t <= estimate.t + 0.15:  # the frames until the next
+            graph.push_range(ranges[next_range])                                      # keyframe, 0.2 s later
+            next_range += 1
     while next_fix < len(gps):
         fixes.t, fixes.enu, fixes.sigma = gps.t[:next_fix + 1], gps.enu[:next_fix + 1], gps.sigma[:next_fix + 1]
         graph.push_fix(next_fix)
@@ -57,6 +62,8 @@ def test_online_stepping_equals_the_offline_run(robust) -> None:
         assert a.t == b.t and np.array_equal(a.position_world, b.position_world), a.t
         assert np.array_equal(a.covariance, b.covariance) and a.status == b.status
     assert [(r.t, r.decision) for r in final.fixes] == [(r.t, r.decision) for r in offline.fixes]
+    assert final.stats.get("ground_ranges") == offline.stats.get("ground_ranges")
+    assert (final.stats.get("ground_ranges", {}).get("used", 0) > 20) == robust
 
 
 def test_vio_track_append_refuses_time_going_back() -> None:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from skytwin.core.errors import FusionError
-from skytwin.core.measurements import PoseEstimate
+from skytwin.core.measurements import GroundRange, PoseEstimate
 from skytwin.fusion.gps import GpsTrack
 from skytwin.fusion.options import PoseGraphOptions
 from skytwin.fusion.pose_graph import GpsVioGraph, gps_prediction
@@ -201,3 +201,43 @@ def test_a_long_step_is_held_until_the_fixes_jump_back():
     window = (t >= 60.0) & (t < 140.0)
     assert err_held[window].max() < 1.6
     assert err_gate[window].max() > 2.4
+
+
+def ground_ranges(duration=60.0, roof=None, sigma=0.1):
+    """Ranges at 10 Hz of the true height above flat ground at 0 m; `roof(t)` adds what a roof takes off."""
+    t = np.round(np.arange(0.0, duration + 1e-9, 0.1), 9)
+    height = truth(t)[:, 2] - (roof(t) if roof is not None else 0.0)
+    return [GroundRange(float(ti), float(h), sigma, 500) for ti, h in zip(t, height, strict=True)]
+
+
+def height_errors(estimates):
+    t = np.array([e.t for e in estimates])
+    return t, np.abs(np.array([e.position_world[2] for e in estimates]) - truth(t)[:, 2])
+
+
+def test_ground_ranges_hold_the_height_against_a_climbing_vio():
+    """A VIO climbing 5 cm/s and fixes with a 3-m vertical offset: without ranges the height follows them (and the
+    climb between); with the ranges it stays on the ground's reading. The naive graph takes no ranges."""
+    vio = make_vio(drift_per_s=(0.0, 0.0, 0.05))
+    gps = make_gps(sigma=1.0, noise=0.3, offsets=lambda t: np.outer(np.ones_like(t), [0.0, 0.0, -3.0]))
+    ranges = ground_ranges()
+    with_ranges = GpsVioGraph(vio, gps).run(ranges)
+    without = GpsVioGraph(vio, gps, PoseGraphOptions(ground_range=False)).run(ranges)
+    naive = GpsVioGraph(vio, gps, PoseGraphOptions(robust=False)).run(ranges)
+    t, err = height_errors(with_ranges.causal)
+    late = t > 15.0
+    assert err[late].max() < 0.15
+    assert height_errors(without.causal)[1][late].mean() > 1.0
+    assert "ground_ranges" not in naive.stats and "ground_ranges" not in without.stats
+    decisions = with_ranges.stats["ground_ranges"]
+    assert decisions["used"] >= 100 and decisions["skipped"] > decisions["used"]  # one per `ground_range_period_s`
+
+
+def test_a_range_to_a_roof_fails_its_gate():
+    """Over a 2.5-m roof for 10 s the ranges are 2.5 m short: the gate refuses them and the height stays."""
+    roof = lambda t: np.where((t >= 30.0) & (t < 40.0), 2.5, 0.0)  # noqa: E731
+    vio, gps = make_vio(), make_gps(sigma=1.0, noise=0.3)
+    result = GpsVioGraph(vio, gps).run(ground_ranges(roof=roof))
+    assert result.stats["ground_ranges"]["gated"] >= 18  # 2 Hz for 10 s, the first few may pass a wide gate
+    t, err = height_errors(result.causal)
+    assert err[(t >= 30.0) & (t < 42.0)].max() < 0.3
