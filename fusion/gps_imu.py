@@ -326,17 +326,53 @@ class GpsImuFuser:
 
     def run(self) -> GpsImuResult:
         """Process the segment in arrival order; return causal (≥ 10 Hz) and smoothed estimates."""
-        gps, imu, o = self.gps, self.imu, self.o
-        inside = (gps.t >= imu.t[0]) & (gps.t <= imu.t[-1])
-        fixes = np.flatnonzero(inside)
-        if len(fixes) == 0:
-            raise FusionError(f"gps_imu: no GPS fix inside the IMU's time span [{imu.t[0]:.3f}, {imu.t[-1]:.3f}] s")
-        arrivals = gps.t[fixes] + gps.latency_s
-        ticks = self._grid(arrivals[0], imu.t[-1])
+        o = self.o
+        ticks = self._ticks()
         causal: list[PoseEstimate] = []
-        next_fix = 0
         predictor: _Predictor | None = None
         others: list[_Predictor] = []
+        for tick, changed in self._fuse(ticks):
+            if changed or predictor is None:
+                t_k = self.keyframes[-1].t
+                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov,
+                                       joint=self.best.joint)
+                others = [_Predictor(self.params, self.imu, t_k, h.nav, h.bias, np.zeros((6, 6)))
+                          for h in self.hyps if h is not self.best]
+            estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
+            if others:
+                spread = max(np.linalg.norm(p.at(float(tick)).position_world - estimate.position_world)
+                             for p in others)
+                if spread > o.hypothesis_spread_m:
+                    estimate = self._extrapolated(estimate)
+            causal.append(estimate)
+        self._settle_heading()
+        return GpsImuResult(causal, self._smoothed(ticks), dict(self.stats))
+
+    def fit(self) -> np.ndarray:
+        """The graph of `run` (the same keyframes, factors and batch solve) without its outputs, which
+        `estimate_gps_bias_share` does not use: the smoothed fix residuals z − p̂ (M×3, ENU [m]), as
+        `smoothed_fix_residuals`."""
+        for _ in self._fuse(self._ticks()):
+            pass
+        self._settle_heading()
+        self._solve()
+        return self.smoothed_fix_residuals
+
+    def _ticks(self) -> np.ndarray:
+        """The causal output grid [s], from the first fix's arrival to the segment's last IMU sample."""
+        gps, imu = self.gps, self.imu
+        inside = (gps.t >= imu.t[0]) & (gps.t <= imu.t[-1])
+        if not inside.any():
+            raise FusionError(f"gps_imu: no GPS fix inside the IMU's time span [{imu.t[0]:.3f}, {imu.t[-1]:.3f}] s")
+        return self._grid(gps.t[np.flatnonzero(inside)[0]] + gps.latency_s, imu.t[-1])
+
+    def _fuse(self, ticks: np.ndarray):
+        """Add the keyframes due by each tick (the fixes arrived by then, or one after `keyframe_max_gap_s`
+        without); yields (tick, whether a keyframe was added)."""
+        gps, imu, o = self.gps, self.imu, self.o
+        fixes = np.flatnonzero((gps.t >= imu.t[0]) & (gps.t <= imu.t[-1]))
+        arrivals = gps.t[fixes] + gps.latency_s
+        next_fix = 0
         for tick in ticks:
             changed = False
             while next_fix < len(fixes) and arrivals[next_fix] <= tick + 1e-9:
@@ -352,24 +388,14 @@ class GpsImuFuser:
             if tick - self.keyframes[-1].t > o.keyframe_max_gap_s + 1e-9:
                 self._add_keyframe(float(tick), None)
                 changed = True
-            if changed or predictor is None:
-                t_k = self.keyframes[-1].t
-                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov,
-                                       joint=self.best.joint)
-                others = [_Predictor(self.params, self.imu, t_k, h.nav, h.bias, np.zeros((6, 6)))
-                          for h in self.hyps if h is not self.best]
-            estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
-            if others:
-                spread = max(np.linalg.norm(p.at(float(tick)).position_world - estimate.position_world)
-                             for p in others)
-                if spread > o.hypothesis_spread_m:
-                    estimate = self._extrapolated(estimate)
-            causal.append(estimate)
+            yield tick, changed
+
+    def _settle_heading(self) -> None:
+        """At the segment's end, keep only the best heading hypothesis (warning if several still ran)."""
         if len(self.hyps) > 1:
             log.warning("gps_imu: the GPS never moved %.1f m horizontally; the heading stays the best of %d "
-                        "hypotheses, with its weak prior's variance", o.heading_min_baseline_m, len(self.hyps))
+                        "hypotheses, with its weak prior's variance", self.o.heading_min_baseline_m, len(self.hyps))
             self.hyps = [self.best]
-        return GpsImuResult(causal, self._smoothed(ticks), dict(self.stats))
 
     def _extrapolated(self, estimate: PoseEstimate) -> PoseEstimate:
         """While the heading is unresolved, the IMU's dead reckoning may run off in any of the hypotheses'
@@ -394,8 +420,10 @@ class GpsImuFuser:
         last_tick = int(np.floor(t_last / period + 1e-9))
         return np.round(np.arange(first_tick, last_tick + 1) * period, 9)
 
-    def _smoothed(self, ticks: np.ndarray) -> list[PoseEstimate]:
-        """The whole graph re-solved in batch, written at `ticks` (and every keyframe before the first)."""
+    def _solve(self):
+        """(estimate, marginal covariance by key) of the best hypothesis's whole graph re-solved in batch by
+        Levenberg–Marquardt from the ISAM2 estimate (that estimate if the batch solve fails); sets
+        `stats["smoothed_cost"]` and `smoothed_fix_residuals` (M×3, ENU [m])."""
         isam = self.best.isam
         graph, initial = isam.getFactorsUnsafe(), isam.calculateEstimate()
         try:
@@ -411,6 +439,11 @@ class GpsImuFuser:
         self.stats["smoothed_cost"] = round(float(graph.error(est)), 3)
         self.smoothed_fix_residuals = np.array([self.gps.enu[kf.fix] - est.atPose3(X(kf.index)).translation()
                                                 for kf in self.keyframes if kf.fix is not None])
+        return est, marginal
+
+    def _smoothed(self, ticks: np.ndarray) -> list[PoseEstimate]:
+        """The whole graph re-solved in batch, written at `ticks` (and every keyframe before the first)."""
+        est, marginal = self._solve()
         kfs = self.keyframes
         times = np.concatenate([[kfs[0].t], ticks[ticks > kfs[0].t + 1e-9]])
         out: list[PoseEstimate] = []
@@ -452,9 +485,9 @@ def estimate_gps_bias_share(imu: ImuArrays, gps: GpsTrack, noise: ImuNoise, opti
     window = ImuArrays(imu.t[keep], imu.gyro[keep], imu.accel[keep])
     white = o.model_copy(update={"gps_bias_model": False})
     fuser = GpsImuFuser(window, gps, noise, white)
-    fuser.run()
+    residuals = fuser.fit()  # only the residuals are used: `run`'s outputs would be thrown away
     sigma = gps.sigma[[kf.fix for kf in fuser.keyframes if kf.fix is not None]] * o.gps_sigma_scale
-    ratio = float(np.mean((fuser.smoothed_fix_residuals / sigma) ** 2))
+    ratio = float(np.mean((residuals / sigma) ** 2))
     share = float(np.clip(1.0 - ratio, o.gps_bias_share_min, o.gps_bias_share_max))
     return share, {"gps_model": "estimated", "gps_white_ratio": round(ratio, 4),
                    "gps_model_fixes": int(inside.sum())}
