@@ -23,6 +23,7 @@ sensor rate, through the same code; only the offline gps_imu stage is not paced.
 from __future__ import annotations
 
 import errno
+import functools
 import json
 import logging
 import os
@@ -396,6 +397,9 @@ def prediction_scores(flight, scenario: Scenario, setpoint_rate_hz: float,
     from skytwin.vehicle.params import load_nominal_params
 
     trajectory = build_trajectory(scenario.trajectory, scenario.duration_s)
+    # the start times' forward runs overlap (each flies max(horizons) of setpoints from a start every
+    # `every_s`), so each setpoint time is sampled once; a Setpoint is immutable, so sharing it is safe
+    setpoint_at = functools.cache(trajectory.setpoint)
     params = load_nominal_params()
     t_end = float(flight.t[-1])
     starts = [e for e in flight.twin_estimates
@@ -409,11 +413,11 @@ def prediction_scores(flight, scenario: Scenario, setpoint_rate_hz: float,
     for i, e in enumerate(starts):
         reach = h[e.t + h <= t_end + 1e-9]
         if reach.size:
-            twin[i, :reach.size] = twin_displacements(e, trajectory.setpoint, reach, setpoint_rate_hz, params)
+            twin[i, :reach.size] = twin_displacements(e, setpoint_at, reach, setpoint_rate_hz, params)
     out: dict[str, dict[str, float]] = {}
     for j, hj in enumerate(h):
         true = true_displacements(flight.t, flight.truth, t, float(hj))
-        sp = np.array([trajectory.setpoint(tk + hj).position_world - trajectory.setpoint(tk).position_world
+        sp = np.array([setpoint_at(tk + hj).position_world - setpoint_at(tk).position_world
                        for tk in t]).reshape(-1, 3)
         sp[t + hj > t_end + 1e-9] = np.nan
         cv = v0 * hj
