@@ -7,6 +7,7 @@ densities (gyro rad/s/√Hz, accel m/s²/√Hz, random walks per √s), which is
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import gtsam
 import numpy as np
@@ -36,6 +37,12 @@ class ImuArrays:
             samples = [s for s, k in zip(samples, keep, strict=True) if k]
             t = t[keep]
         return cls(t, np.array([s.gyro_rad_s for s in samples]), np.array([s.accel_m_s2 for s in samples]))
+
+    @cached_property
+    def rows(self) -> tuple[list[float], list[np.ndarray], list[np.ndarray]]:
+        """(t [s], gyro rows, accel rows) as Python lists, for `integrate`'s sample-by-sample walk, where
+        indexing the numpy arrays costs more than gtsam's integration step. Built once per segment."""
+        return self.t.tolist(), list(self.gyro), list(self.accel)
 
 
 @dataclass(frozen=True)
@@ -85,13 +92,15 @@ def integrate(pim, imu: ImuArrays, t_a: float, t_b: float) -> None:
     if t_b <= t_a:
         return
     i = max(int(np.searchsorted(imu.t, t_a, side="right")) - 1, 0)
+    times, gyro, accel = imu.rows
+    n = len(times)
     t = t_a
     while t < t_b - 1e-12:
-        t_next = imu.t[i + 1] if i + 1 < len(imu.t) else np.inf
+        t_next = times[i + 1] if i + 1 < n else np.inf
         end = min(t_next, t_b)
         dt = end - t
         if dt > 1e-12:
-            pim.integrateMeasurement(imu.accel[i], imu.gyro[i], dt)
+            pim.integrateMeasurement(accel[i], gyro[i], dt)
         t = end
         if end >= t_next:
             i += 1
