@@ -153,23 +153,35 @@ def joint_state_covariance(isam: gtsam.ISAM2, k: int) -> np.ndarray:
     return 0.5 * (out + out.T)
 
 
-def prediction_jacobian(pim, nav: gtsam.NavState, bias, eps: float = 1e-6) -> np.ndarray:
-    """6×15 ∂(world position [m], world rotation [rad]) of `pim.predict(nav, bias)` with respect to the
-    keyframe state (X tangent, V, B) of `joint_state_covariance`, by forward differences (the predict
-    is linear in v and in the first-order bias correction, and smooth in the pose)."""
-    base = pim.predict(nav, bias).pose()
-    R_t = base.rotation()
+def perturbed_states(nav: gtsam.NavState, bias, eps: float = 1e-6) -> list[tuple[gtsam.NavState, object]]:
+    """The 15 (NavState, ConstantBias) of `prediction_jacobian`'s forward differences: the keyframe state
+    with one coordinate of (X tangent, V, B) moved by `eps`. They depend on the keyframe only, so a
+    predictor builds them once instead of at every output time."""
     pose, v = nav.pose(), nav.velocity()
     acc, gyro = bias.accelerometer(), bias.gyroscope()
-    J = np.zeros((6, 15))
+    out = []
     for i in range(15):
         step = np.zeros(15)
         step[i] = eps
-        n = gtsam.NavState(pose.retract(step[:6]), v + step[6:9])
-        b = gtsam.imuBias.ConstantBias(acc + step[9:12], gyro + step[12:15])
+        out.append((gtsam.NavState(pose.retract(step[:6]), v + step[6:9]),
+                    gtsam.imuBias.ConstantBias(acc + step[9:12], gyro + step[12:15])))
+    return out
+
+
+def prediction_jacobian(pim, nav: gtsam.NavState, bias, eps: float = 1e-6,
+                        perturbed: list[tuple[gtsam.NavState, object]] | None = None) -> np.ndarray:
+    """6×15 ∂(world position [m], world rotation [rad]) of `pim.predict(nav, bias)` with respect to the
+    keyframe state (X tangent, V, B) of `joint_state_covariance`, by forward differences (the predict
+    is linear in v and in the first-order bias correction, and smooth in the pose). `perturbed`: the
+    `perturbed_states(nav, bias, eps)`, if already built."""
+    base = pim.predict(nav, bias).pose()
+    R_t = base.rotation()
+    R, p = R_t.matrix(), base.translation()
+    J = np.zeros((6, 15))
+    for i, (n, b) in enumerate(perturbed if perturbed is not None else perturbed_states(nav, bias, eps)):
         out = pim.predict(n, b).pose()
-        J[0:3, i] = (out.translation() - base.translation()) / eps
-        J[3:6, i] = R_t.matrix() @ gtsam.Rot3.Logmap(R_t.between(out.rotation())) / eps
+        J[0:3, i] = (out.translation() - p) / eps
+        J[3:6, i] = R @ gtsam.Rot3.Logmap(R_t.between(out.rotation())) / eps
     return J
 
 
@@ -530,6 +542,7 @@ class _Predictor:
         self.pim = gtsam.PreintegratedCombinedMeasurements(params, bias)
         self.t = t_k
         self.mismatch, self.t_end = mismatch, t_end
+        self._perturbed: list | None = None  # `perturbed_states` of the keyframe, built on first use
 
     def at(self, t: float, status: str = "ok") -> PoseEstimate:
         if t > self.t:
@@ -541,7 +554,9 @@ class _Predictor:
             R = self.nav.pose().rotation().matrix()
             extra = self.pim.preintMeasCov()
             if self.joint is not None:  # the keyframe's own error carried forward, not only its pose's
-                J = prediction_jacobian(self.pim, self.nav, self.bias)
+                if self._perturbed is None:
+                    self._perturbed = perturbed_states(self.nav, self.bias)
+                J = prediction_jacobian(self.pim, self.nav, self.bias, perturbed=self._perturbed)
                 cov = J @ self.joint @ J.T
             cov = cov.copy()
             cov[0:3, 0:3] += R @ extra[3:6, 3:6] @ R.T
