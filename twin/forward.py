@@ -20,15 +20,16 @@ from skytwin.core.measurements import PoseEstimate, Setpoint
 
 
 def twin_displacements(start: PoseEstimate, setpoint_at: Callable[[float], Setpoint], horizons_s: Sequence[float],
-                       setpoint_rate_hz: float = 50.0, params=None, options=None) -> np.ndarray:
+                       setpoint_rate_hz: float = 50.0, params=None, options=None, sim=None) -> np.ndarray:
     """The twin's predicted displacement [m] (len(horizons_s) × 3, world ENU) over each horizon from `start`:
     predicted p(t+h) − the position the twin started from (`start`'s, or on the ground if `start` is below
     it). `setpoint_at(t)` is the mission's setpoint at t; `params` the nominal `VehicleParams` (default: the
-    predictor's nominal set; pass it to load it once)."""
+    predictor's nominal set; pass it to load it once); `sim` a `still_air_sim(params)` to reuse from one
+    run to the next (reset at the start, so the result is the same as with a new one)."""
     from skytwin.twin.predictor import MujocoTwinPredictor, TwinPredictorOptions
 
     o = options or TwinPredictorOptions(rollout=False, use_imu_rate=False)
-    twin = MujocoTwinPredictor(o, params=params)
+    twin = MujocoTwinPredictor(o, params=params, sim=sim)
     t0 = float(start.t)
     horizons = np.asarray(horizons_s, dtype=float)
     k = int(np.floor(t0 * setpoint_rate_hz + 1e-9))

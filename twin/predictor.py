@@ -131,18 +131,28 @@ class _QueuedSetpoints(LiveSetpoints):
         return super().current(t)
 
 
-class MujocoTwinPredictor(Predictor):
-    """The twin of the module docstring. `params`: nominal `VehicleParams` (default: `options.params`)."""
+def still_air_sim(params):
+    """The twin's simulator: a `QuadrotorSim` of the (nominal) `params` in still air."""
+    from skytwin.vehicle.sim import QuadrotorSim
 
-    def __init__(self, options: TwinPredictorOptions | None = None, params=None, controller_options=None) -> None:
+    return QuadrotorSim(params, _StillAir(params.simulation.physics_dt_s))  # type: ignore[arg-type]
+
+
+class MujocoTwinPredictor(Predictor):
+    """The twin of the module docstring. `params`: nominal `VehicleParams` (default: `options.params`).
+    `sim`: a `still_air_sim(params)` to reuse instead of building one (the MJCF compile and the ground
+    settling cost more than a short forward run's physics); the first estimate resets it completely, so a
+    used one predicts exactly as a new one."""
+
+    def __init__(self, options: TwinPredictorOptions | None = None, params=None, controller_options=None,
+                 sim=None) -> None:
         from skytwin.vehicle.controller import CascadeController
         from skytwin.vehicle.driver import FlightDriver
         from skytwin.vehicle.params import load_nominal_params
-        from skytwin.vehicle.sim import QuadrotorSim
 
         self.options = o = options or TwinPredictorOptions()
         self.params = params if params is not None else load_nominal_params(o.params)
-        self.sim = QuadrotorSim(self.params, _StillAir(self.params.simulation.physics_dt_s))  # type: ignore[arg-type]
+        self.sim = sim if sim is not None else still_air_sim(self.params)
         self.controller = CascadeController(self.params, controller_options)
         self.setpoints = _QueuedSetpoints(o.setpoint_max_extrapolation_s)
         self.driver = FlightDriver(self.sim, self.controller, self.setpoints, reset_sim=False)  # type: ignore[arg-type]

@@ -394,6 +394,7 @@ def prediction_scores(flight, scenario: Scenario, setpoint_rate_hz: float,
     from skytwin.eval.prediction import HORIZONS_S, horizon_key, score_displacements, true_displacements
     from skytwin.flight.rig import build_trajectory
     from skytwin.twin.forward import twin_displacements
+    from skytwin.twin.predictor import still_air_sim
     from skytwin.vehicle.params import load_nominal_params
 
     trajectory = build_trajectory(scenario.trajectory, scenario.duration_s)
@@ -401,6 +402,7 @@ def prediction_scores(flight, scenario: Scenario, setpoint_rate_hz: float,
     # `every_s`), so each setpoint time is sampled once; a Setpoint is immutable, so sharing it is safe
     setpoint_at = functools.cache(trajectory.setpoint)
     params = load_nominal_params()
+    sim = still_air_sim(params)  # one simulator for every forward run: each resets it at its start
     t_end = float(flight.t[-1])
     starts = [e for e in flight.twin_estimates
               if e.t >= SCORE_AFTER_S - 1e-9 and abs(e.t / every_s - round(e.t / every_s)) < 1e-6
@@ -413,7 +415,7 @@ def prediction_scores(flight, scenario: Scenario, setpoint_rate_hz: float,
     for i, e in enumerate(starts):
         reach = h[e.t + h <= t_end + 1e-9]
         if reach.size:
-            twin[i, :reach.size] = twin_displacements(e, setpoint_at, reach, setpoint_rate_hz, params)
+            twin[i, :reach.size] = twin_displacements(e, setpoint_at, reach, setpoint_rate_hz, params, sim=sim)
     out: dict[str, dict[str, float]] = {}
     for j, hj in enumerate(h):
         true = true_displacements(flight.t, flight.truth, t, float(hj))
