@@ -35,32 +35,38 @@ class Mixer:
     def mix(self, thrust_n: float, torque_body_nm) -> np.ndarray:
         """Rotor commands for collective `thrust_n` [N] and body torque `torque_body_nm` (3,) [N·m], in [0, 1].
 
-        Plain floats: this runs at the controller rate.
+        Plain floats, one name per rotor: this runs at the controller rate, where list building would cost
+        more than the arithmetic.
         """
         tx, ty, tz = torque_body_nm
-        rows = self._rows
+        (c0, x0, y0, z0), (c1, x1, y1, z1), (c2, x2, y2, z2), (c3, x3, y3, z3) = self._rows
         saturated = False
-        u_rp = [r[1] * tx + r[2] * ty for r in rows]
-        spread = max(u_rp) - min(u_rp)
+        r0, r1, r2, r3 = x0 * tx + y0 * ty, x1 * tx + y1 * ty, x2 * tx + y2 * ty, x3 * tx + y3 * ty
+        spread = max(r0, r1, r2, r3) - min(r0, r1, r2, r3)
         if spread > 1.0:
-            u_rp = [x / spread for x in u_rp]
+            r0, r1, r2, r3 = r0 / spread, r1 / spread, r2 / spread, r3 / spread
             saturated = True
-        u = [r[0] * thrust_n + x for r, x in zip(rows, u_rp, strict=True)]
-        high, low = max(u), min(u)
+        u0, u1, u2, u3 = c0 * thrust_n + r0, c1 * thrust_n + r1, c2 * thrust_n + r2, c3 * thrust_n + r3
+        high, low = max(u0, u1, u2, u3), min(u0, u1, u2, u3)
         shift = high - 1.0 if high > 1.0 else (low if low < 0.0 else 0.0)
         if shift:
-            u = [x - shift for x in u]
+            u0, u1, u2, u3 = u0 - shift, u1 - shift, u2 - shift, u3 - shift
             saturated = True
         # the largest fraction of the yaw demand that keeps every rotor inside [0, 1]
-        scale = 1.0
-        u_y = [r[3] * tz for r in rows]
-        for x, y in zip(u, u_y, strict=True):
-            if y > 0.0:
-                scale = min(scale, (1.0 - x) / y)
-            elif y < 0.0:
-                scale = min(scale, -x / y)
+        w0, w1, w2, w3 = z0 * tz, z1 * tz, z2 * tz, z3 * tz
+        scale = _yaw_scale(_yaw_scale(_yaw_scale(_yaw_scale(1.0, u0, w0), u1, w1), u2, w2), u3, w3)
         if scale < 1.0:
             scale = max(scale, 0.0)
             saturated = True
         self.saturated = saturated
-        return np.array([min(max(x + scale * y, 0.0), 1.0) for x, y in zip(u, u_y, strict=True)])
+        return np.array([min(max(u0 + scale * w0, 0.0), 1.0), min(max(u1 + scale * w1, 0.0), 1.0),
+                         min(max(u2 + scale * w2, 0.0), 1.0), min(max(u3 + scale * w3, 0.0), 1.0)])
+
+
+def _yaw_scale(scale: float, u: float, w: float) -> float:
+    """`scale` lowered so that one rotor's command `u` plus `scale`·its yaw share `w` stays in [0, 1]."""
+    if w > 0.0:
+        return min(scale, (1.0 - u) / w)
+    if w < 0.0:
+        return min(scale, -u / w)
+    return scale
