@@ -74,6 +74,18 @@ class GpsImuResult:
     stats: dict = field(default_factory=dict)
 
 
+def _constant(a: np.ndarray) -> np.ndarray:
+    """`a`, read-only: a Jacobian block shared by every call (gtsam copies what it is handed)."""
+    a.flags.writeable = False
+    return a
+
+
+#: I₃, the Jacobian of a residual that is linear in a 3-vector state with unit gain. The custom factors'
+#: callbacks run each time ISAM2 relinearises (tens of thousands of times a flight), so their constant
+#: blocks are built once.
+_EYE3 = _constant(np.eye(3))
+
+
 def _biased_gps_error(z: np.ndarray):
     """Residual pose.t + b − z on (X, G); Jacobians [0 | R] and I."""
     z = np.array(z, dtype=float)
@@ -82,8 +94,10 @@ def _biased_gps_error(z: np.ndarray):
         keys = this.keys()
         pose, b = values.atPose3(keys[0]), values.atVector(keys[1])
         if H is not None:
-            H[0] = np.hstack([np.zeros((3, 3)), pose.rotation().matrix()])
-            H[1] = np.eye(3)
+            J = np.zeros((3, 6))
+            J[:, 3:] = pose.rotation().matrix()
+            H[0] = J
+            H[1] = _EYE3
         return pose.translation() + b - z
     return error
 
@@ -104,11 +118,13 @@ def _nonholonomic_error(this, values, H):
 
 def _gauss_markov(phi: float):
     """Residual b_j − φ b_{j−1}."""
+    minus_phi = _constant(-phi * np.eye(3))
+
     def error(this, values, H):
         keys = this.keys()
         if H is not None:
-            H[0] = -phi * np.eye(3)
-            H[1] = np.eye(3)
+            H[0] = minus_phi
+            H[1] = _EYE3
         return values.atVector(keys[1]) - phi * values.atVector(keys[0])
     return error
 
