@@ -13,14 +13,19 @@ Each run costs ≈ max(horizons) × 800 physics steps, so the caller subsamples 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skytwin.core.measurements import PoseEstimate, Setpoint
 
+if TYPE_CHECKING:
+    from skytwin.vehicle.sim import QuadrotorSim
+
 
 def twin_displacements(start: PoseEstimate, setpoint_at: Callable[[float], Setpoint], horizons_s: Sequence[float],
-                       setpoint_rate_hz: float = 50.0, params=None, options=None, sim=None) -> np.ndarray:
+                       setpoint_rate_hz: float = 50.0, params=None, options=None,
+                       sim: QuadrotorSim | None = None) -> np.ndarray:
     """The twin's predicted displacement [m] (len(horizons_s) × 3, world ENU) over each horizon from `start`:
     predicted p(t+h) − the position the twin started from (`start`'s, or on the ground if `start` is below
     it). `setpoint_at(t)` is the mission's setpoint at t; `params` the nominal `VehicleParams` (default: the

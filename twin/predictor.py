@@ -35,7 +35,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import mujoco
 import numpy as np
@@ -47,6 +47,10 @@ from skytwin.core.config import StrictModel
 from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
 from skytwin.twin_link.predictor import Predictor
 from skytwin.vehicle.trajectory import LiveSetpoints
+
+if TYPE_CHECKING:
+    from skytwin.vehicle.params import VehicleParams
+    from skytwin.vehicle.sim import QuadrotorSim
 
 #: estimate statuses that mark it as not to be trusted (besides a NaN covariance)
 FAULT_STATUSES = frozenset({"lost", "gps_fault", "gps_rejected", "twin_fault", "fault", "aligning"})
@@ -131,7 +135,7 @@ class _QueuedSetpoints(LiveSetpoints):
         return super().current(t)
 
 
-def still_air_sim(params):
+def still_air_sim(params: VehicleParams) -> QuadrotorSim:
     """The twin's simulator: a `QuadrotorSim` of the (nominal) `params` in still air."""
     from skytwin.vehicle.sim import QuadrotorSim
 
@@ -145,7 +149,7 @@ class MujocoTwinPredictor(Predictor):
     used one predicts exactly as a new one."""
 
     def __init__(self, options: TwinPredictorOptions | None = None, params=None, controller_options=None,
-                 sim=None) -> None:
+                 sim: QuadrotorSim | None = None) -> None:
         from skytwin.vehicle.controller import CascadeController
         from skytwin.vehicle.driver import FlightDriver
         from skytwin.vehicle.params import load_nominal_params

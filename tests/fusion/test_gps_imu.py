@@ -242,3 +242,42 @@ def test_joint_state_covariance_blocks():
     isam.update(graph, values)
     joint = joint_state_covariance(isam, 0)
     np.testing.assert_allclose(np.diag(joint), np.r_[[0.01] * 6, [4.0] * 3, [1e-4] * 6], rtol=1e-9)
+
+
+def test_prebuilt_perturbations_give_the_same_jacobian_bit_for_bit():
+    """A predictor builds the forward differences' perturbed keyframe states once; the Jacobian is the one
+    built from scratch."""
+    import gtsam
+
+    from skytwin.fusion.gps_imu import perturbed_states, prediction_jacobian
+    from skytwin.fusion.imu import ImuNoise, integrate, preintegration_params
+
+    imu = _level_imu(2.0)
+    bias = gtsam.imuBias.ConstantBias(np.array([0.01, -0.02, 0.03]), np.array([1e-3, 0.0, -2e-3]))
+    pim = gtsam.PreintegratedCombinedMeasurements(preintegration_params(ImuNoise()), bias)
+    integrate(pim, imu, 0.0, 2.0)
+    nav = gtsam.NavState(gtsam.Pose3(gtsam.Rot3.Ypr(0.8, 0.1, -0.2), np.array([5.0, -3.0, 1.0])),
+                         np.array([4.0, 1.0, 0.0]))
+    J = prediction_jacobian(pim, nav, bias, perturbed=perturbed_states(nav, bias))
+    assert J.tobytes() == prediction_jacobian(pim, nav, bias).tobytes()
+
+
+def test_the_window_fit_builds_the_graph_of_a_full_run():
+    """`fit` (the GPS bias share's window) leaves the smoothed fix residuals and keyframes of `run`, bit for
+    bit, without writing the outputs."""
+    from skytwin.fusion.gps import GpsTrack
+    from skytwin.fusion.gps_imu import GpsImuFuser
+    from skytwin.fusion.imu import ImuNoise
+    from skytwin.fusion.options import GpsImuOptions
+
+    imu = _level_imu(12.0)
+    t = np.arange(0.5, 12.0, 1.0)
+    enu = np.random.default_rng(3).normal(0.0, 0.5, (len(t), 3))
+    gps = GpsTrack(t, enu, np.ones((len(t), 3)), {"latitude": 0.0, "longitude": 0.0, "altitude": 0.0})
+    options = GpsImuOptions(gps_bias_model=False)
+    full = GpsImuFuser(imu, gps, ImuNoise(), options)
+    full.run()
+    window = GpsImuFuser(imu, gps, ImuNoise(), options)
+    residuals = window.fit()
+    assert residuals.tobytes() == full.smoothed_fix_residuals.tobytes()
+    assert [(k.t, k.fix) for k in window.keyframes] == [(k.t, k.fix) for k in full.keyframes]

@@ -37,3 +37,23 @@ def test_a_start_inside_the_ground_is_scored_from_the_ground() -> None:
     start = PoseEstimate(10.0, pad - [0.0, 0.0, 2.5], np.array([1.0, 0.0, 0.0, 0.0]), COV, np.zeros(3))
     d = twin_displacements(start, lambda t: Setpoint(t, pad, np.zeros(3), 0.0), (0.1, 1.0))
     assert np.linalg.norm(d, axis=1).max() < 0.3, d
+
+
+def test_a_reused_simulator_predicts_exactly_as_a_new_one() -> None:
+    """`prediction_scores` hands every forward run one simulator; each run resets it, so after a cruise, a
+    start in the ground and another cruise the displacements are a new simulator's, bit for bit."""
+    from skytwin.twin.predictor import still_air_sim
+    from skytwin.vehicle.params import load_nominal_params
+
+    params = load_nominal_params()
+    sim = still_air_sim(params)
+    v = np.array([2.0, 0.0, 0.0])
+    p0 = np.array([0.0, 0.0, 5.0])
+    sp = lambda t: Setpoint(t, p0 + v * (t - 10.0), v, 0.0)  # noqa: E731
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    starts = [PoseEstimate(10.0, p0, q, COV, v), PoseEstimate(11.0, np.array([1.0, 1.0, -2.5]), q, COV, np.zeros(3)),
+              PoseEstimate(12.0, p0 + 2.0 * v, q, COV, v)]
+    for start in starts:
+        fresh = twin_displacements(start, sp, (0.1, 1.0, 3.0), params=params)
+        reused = twin_displacements(start, sp, (0.1, 1.0, 3.0), params=params, sim=sim)
+        assert fresh.tobytes() == reused.tobytes()
