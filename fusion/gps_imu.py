@@ -74,6 +74,18 @@ class GpsImuResult:
     stats: dict = field(default_factory=dict)
 
 
+def _constant(a: np.ndarray) -> np.ndarray:
+    """`a`, read-only: a Jacobian block shared by every call (gtsam copies what it is handed)."""
+    a.flags.writeable = False
+    return a
+
+
+#: I₃, the Jacobian of a residual that is linear in a 3-vector state with unit gain. The custom factors'
+#: callbacks run each time ISAM2 relinearises (tens of thousands of times a flight), so their constant
+#: blocks are built once.
+_EYE3 = _constant(np.eye(3))
+
+
 def _biased_gps_error(z: np.ndarray):
     """Residual pose.t + b − z on (X, G); Jacobians [0 | R] and I."""
     z = np.array(z, dtype=float)
@@ -82,8 +94,10 @@ def _biased_gps_error(z: np.ndarray):
         keys = this.keys()
         pose, b = values.atPose3(keys[0]), values.atVector(keys[1])
         if H is not None:
-            H[0] = np.hstack([np.zeros((3, 3)), pose.rotation().matrix()])
-            H[1] = np.eye(3)
+            J = np.zeros((3, 6))
+            J[:, 3:] = pose.rotation().matrix()
+            H[0] = J
+            H[1] = _EYE3
         return pose.translation() + b - z
     return error
 
@@ -104,11 +118,13 @@ def _nonholonomic_error(this, values, H):
 
 def _gauss_markov(phi: float):
     """Residual b_j − φ b_{j−1}."""
+    minus_phi = _constant(-phi * np.eye(3))
+
     def error(this, values, H):
         keys = this.keys()
         if H is not None:
-            H[0] = -phi * np.eye(3)
-            H[1] = np.eye(3)
+            H[0] = minus_phi
+            H[1] = _EYE3
         return values.atVector(keys[1]) - phi * values.atVector(keys[0])
     return error
 
@@ -153,23 +169,35 @@ def joint_state_covariance(isam: gtsam.ISAM2, k: int) -> np.ndarray:
     return 0.5 * (out + out.T)
 
 
-def prediction_jacobian(pim, nav: gtsam.NavState, bias, eps: float = 1e-6) -> np.ndarray:
-    """6×15 ∂(world position [m], world rotation [rad]) of `pim.predict(nav, bias)` with respect to the
-    keyframe state (X tangent, V, B) of `joint_state_covariance`, by forward differences (the predict
-    is linear in v and in the first-order bias correction, and smooth in the pose)."""
-    base = pim.predict(nav, bias).pose()
-    R_t = base.rotation()
+def perturbed_states(nav: gtsam.NavState, bias, eps: float = 1e-6) -> list[tuple[gtsam.NavState, object]]:
+    """The 15 (NavState, ConstantBias) of `prediction_jacobian`'s forward differences: the keyframe state
+    with one coordinate of (X tangent, V, B) moved by `eps`. They depend on the keyframe only, so a
+    predictor builds them once instead of at every output time."""
     pose, v = nav.pose(), nav.velocity()
     acc, gyro = bias.accelerometer(), bias.gyroscope()
-    J = np.zeros((6, 15))
+    out = []
     for i in range(15):
         step = np.zeros(15)
         step[i] = eps
-        n = gtsam.NavState(pose.retract(step[:6]), v + step[6:9])
-        b = gtsam.imuBias.ConstantBias(acc + step[9:12], gyro + step[12:15])
+        out.append((gtsam.NavState(pose.retract(step[:6]), v + step[6:9]),
+                    gtsam.imuBias.ConstantBias(acc + step[9:12], gyro + step[12:15])))
+    return out
+
+
+def prediction_jacobian(pim, nav: gtsam.NavState, bias, eps: float = 1e-6,
+                        perturbed: list[tuple[gtsam.NavState, object]] | None = None) -> np.ndarray:
+    """6×15 ∂(world position [m], world rotation [rad]) of `pim.predict(nav, bias)` with respect to the
+    keyframe state (X tangent, V, B) of `joint_state_covariance`, by forward differences (the predict
+    is linear in v and in the first-order bias correction, and smooth in the pose). `perturbed`: the
+    `perturbed_states(nav, bias, eps)`, if already built."""
+    base = pim.predict(nav, bias).pose()
+    R_t = base.rotation()
+    R, p = R_t.matrix(), base.translation()
+    J = np.zeros((6, 15))
+    for i, (n, b) in enumerate(perturbed if perturbed is not None else perturbed_states(nav, bias, eps)):
         out = pim.predict(n, b).pose()
-        J[0:3, i] = (out.translation() - base.translation()) / eps
-        J[3:6, i] = R_t.matrix() @ gtsam.Rot3.Logmap(R_t.between(out.rotation())) / eps
+        J[0:3, i] = (out.translation() - p) / eps
+        J[3:6, i] = R @ gtsam.Rot3.Logmap(R_t.between(out.rotation())) / eps
     return J
 
 
@@ -326,17 +354,53 @@ class GpsImuFuser:
 
     def run(self) -> GpsImuResult:
         """Process the segment in arrival order; return causal (≥ 10 Hz) and smoothed estimates."""
-        gps, imu, o = self.gps, self.imu, self.o
-        inside = (gps.t >= imu.t[0]) & (gps.t <= imu.t[-1])
-        fixes = np.flatnonzero(inside)
-        if len(fixes) == 0:
-            raise FusionError(f"gps_imu: no GPS fix inside the IMU's time span [{imu.t[0]:.3f}, {imu.t[-1]:.3f}] s")
-        arrivals = gps.t[fixes] + gps.latency_s
-        ticks = self._grid(arrivals[0], imu.t[-1])
+        o = self.o
+        ticks = self._ticks()
         causal: list[PoseEstimate] = []
-        next_fix = 0
         predictor: _Predictor | None = None
         others: list[_Predictor] = []
+        for tick, changed in self._fuse(ticks):
+            if changed or predictor is None:
+                t_k = self.keyframes[-1].t
+                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov,
+                                       joint=self.best.joint)
+                others = [_Predictor(self.params, self.imu, t_k, h.nav, h.bias, np.zeros((6, 6)))
+                          for h in self.hyps if h is not self.best]
+            estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
+            if others:
+                spread = max(np.linalg.norm(p.at(float(tick)).position_world - estimate.position_world)
+                             for p in others)
+                if spread > o.hypothesis_spread_m:
+                    estimate = self._extrapolated(estimate)
+            causal.append(estimate)
+        self._settle_heading()
+        return GpsImuResult(causal, self._smoothed(ticks), dict(self.stats))
+
+    def fit(self) -> np.ndarray:
+        """The graph of `run` (the same keyframes, factors and batch solve) without its outputs, which
+        `estimate_gps_bias_share` does not use: the smoothed fix residuals z − p̂ (M×3, ENU [m]), as
+        `smoothed_fix_residuals`."""
+        for _ in self._fuse(self._ticks()):
+            pass
+        self._settle_heading()
+        self._solve()
+        return self.smoothed_fix_residuals
+
+    def _ticks(self) -> np.ndarray:
+        """The causal output grid [s], from the first fix's arrival to the segment's last IMU sample."""
+        gps, imu = self.gps, self.imu
+        inside = (gps.t >= imu.t[0]) & (gps.t <= imu.t[-1])
+        if not inside.any():
+            raise FusionError(f"gps_imu: no GPS fix inside the IMU's time span [{imu.t[0]:.3f}, {imu.t[-1]:.3f}] s")
+        return self._grid(gps.t[np.flatnonzero(inside)[0]] + gps.latency_s, imu.t[-1])
+
+    def _fuse(self, ticks: np.ndarray):
+        """Add the keyframes due by each tick (the fixes arrived by then, or one after `keyframe_max_gap_s`
+        without); yields (tick, whether a keyframe was added)."""
+        gps, imu, o = self.gps, self.imu, self.o
+        fixes = np.flatnonzero((gps.t >= imu.t[0]) & (gps.t <= imu.t[-1]))
+        arrivals = gps.t[fixes] + gps.latency_s
+        next_fix = 0
         for tick in ticks:
             changed = False
             while next_fix < len(fixes) and arrivals[next_fix] <= tick + 1e-9:
@@ -352,24 +416,14 @@ class GpsImuFuser:
             if tick - self.keyframes[-1].t > o.keyframe_max_gap_s + 1e-9:
                 self._add_keyframe(float(tick), None)
                 changed = True
-            if changed or predictor is None:
-                t_k = self.keyframes[-1].t
-                predictor = _Predictor(self.params, self.imu, t_k, self.best.nav, self.best.bias, self.best.cov,
-                                       joint=self.best.joint)
-                others = [_Predictor(self.params, self.imu, t_k, h.nav, h.bias, np.zeros((6, 6)))
-                          for h in self.hyps if h is not self.best]
-            estimate = predictor.at(float(tick), status="ok" if len(self.hyps) == 1 else "initialising")
-            if others:
-                spread = max(np.linalg.norm(p.at(float(tick)).position_world - estimate.position_world)
-                             for p in others)
-                if spread > o.hypothesis_spread_m:
-                    estimate = self._extrapolated(estimate)
-            causal.append(estimate)
+            yield tick, changed
+
+    def _settle_heading(self) -> None:
+        """At the segment's end, keep only the best heading hypothesis (warning if several still ran)."""
         if len(self.hyps) > 1:
             log.warning("gps_imu: the GPS never moved %.1f m horizontally; the heading stays the best of %d "
-                        "hypotheses, with its weak prior's variance", o.heading_min_baseline_m, len(self.hyps))
+                        "hypotheses, with its weak prior's variance", self.o.heading_min_baseline_m, len(self.hyps))
             self.hyps = [self.best]
-        return GpsImuResult(causal, self._smoothed(ticks), dict(self.stats))
 
     def _extrapolated(self, estimate: PoseEstimate) -> PoseEstimate:
         """While the heading is unresolved, the IMU's dead reckoning may run off in any of the hypotheses'
@@ -394,8 +448,10 @@ class GpsImuFuser:
         last_tick = int(np.floor(t_last / period + 1e-9))
         return np.round(np.arange(first_tick, last_tick + 1) * period, 9)
 
-    def _smoothed(self, ticks: np.ndarray) -> list[PoseEstimate]:
-        """The whole graph re-solved in batch, written at `ticks` (and every keyframe before the first)."""
+    def _solve(self):
+        """(estimate, marginal covariance by key) of the best hypothesis's whole graph re-solved in batch by
+        Levenberg–Marquardt from the ISAM2 estimate (that estimate if the batch solve fails); sets
+        `stats["smoothed_cost"]` and `smoothed_fix_residuals` (M×3, ENU [m])."""
         isam = self.best.isam
         graph, initial = isam.getFactorsUnsafe(), isam.calculateEstimate()
         try:
@@ -411,6 +467,11 @@ class GpsImuFuser:
         self.stats["smoothed_cost"] = round(float(graph.error(est)), 3)
         self.smoothed_fix_residuals = np.array([self.gps.enu[kf.fix] - est.atPose3(X(kf.index)).translation()
                                                 for kf in self.keyframes if kf.fix is not None])
+        return est, marginal
+
+    def _smoothed(self, ticks: np.ndarray) -> list[PoseEstimate]:
+        """The whole graph re-solved in batch, written at `ticks` (and every keyframe before the first)."""
+        est, marginal = self._solve()
         kfs = self.keyframes
         times = np.concatenate([[kfs[0].t], ticks[ticks > kfs[0].t + 1e-9]])
         out: list[PoseEstimate] = []
@@ -452,9 +513,9 @@ def estimate_gps_bias_share(imu: ImuArrays, gps: GpsTrack, noise: ImuNoise, opti
     window = ImuArrays(imu.t[keep], imu.gyro[keep], imu.accel[keep])
     white = o.model_copy(update={"gps_bias_model": False})
     fuser = GpsImuFuser(window, gps, noise, white)
-    fuser.run()
+    residuals = fuser.fit()  # only the residuals are used: `run`'s outputs would be thrown away
     sigma = gps.sigma[[kf.fix for kf in fuser.keyframes if kf.fix is not None]] * o.gps_sigma_scale
-    ratio = float(np.mean((fuser.smoothed_fix_residuals / sigma) ** 2))
+    ratio = float(np.mean((residuals / sigma) ** 2))
     share = float(np.clip(1.0 - ratio, o.gps_bias_share_min, o.gps_bias_share_max))
     return share, {"gps_model": "estimated", "gps_white_ratio": round(ratio, 4),
                    "gps_model_fixes": int(inside.sum())}
@@ -497,6 +558,7 @@ class _Predictor:
         self.pim = gtsam.PreintegratedCombinedMeasurements(params, bias)
         self.t = t_k
         self.mismatch, self.t_end = mismatch, t_end
+        self._perturbed: list | None = None  # `perturbed_states` of the keyframe, built on first use
 
     def at(self, t: float, status: str = "ok") -> PoseEstimate:
         if t > self.t:
@@ -508,7 +570,9 @@ class _Predictor:
             R = self.nav.pose().rotation().matrix()
             extra = self.pim.preintMeasCov()
             if self.joint is not None:  # the keyframe's own error carried forward, not only its pose's
-                J = prediction_jacobian(self.pim, self.nav, self.bias)
+                if self._perturbed is None:
+                    self._perturbed = perturbed_states(self.nav, self.bias)
+                J = prediction_jacobian(self.pim, self.nav, self.bias, perturbed=self._perturbed)
                 cov = J @ self.joint @ J.T
             cov = cov.copy()
             cov[0:3, 0:3] += R @ extra[3:6, 3:6] @ R.T

@@ -35,7 +35,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import mujoco
 import numpy as np
@@ -47,6 +47,10 @@ from skytwin.core.config import StrictModel
 from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
 from skytwin.twin_link.predictor import Predictor
 from skytwin.vehicle.trajectory import LiveSetpoints
+
+if TYPE_CHECKING:
+    from skytwin.vehicle.params import VehicleParams
+    from skytwin.vehicle.sim import QuadrotorSim
 
 #: estimate statuses that mark it as not to be trusted (besides a NaN covariance)
 FAULT_STATUSES = frozenset({"lost", "gps_fault", "gps_rejected", "twin_fault", "fault", "aligning"})
@@ -131,18 +135,28 @@ class _QueuedSetpoints(LiveSetpoints):
         return super().current(t)
 
 
-class MujocoTwinPredictor(Predictor):
-    """The twin of the module docstring. `params`: nominal `VehicleParams` (default: `options.params`)."""
+def still_air_sim(params: VehicleParams) -> QuadrotorSim:
+    """The twin's simulator: a `QuadrotorSim` of the (nominal) `params` in still air."""
+    from skytwin.vehicle.sim import QuadrotorSim
 
-    def __init__(self, options: TwinPredictorOptions | None = None, params=None, controller_options=None) -> None:
+    return QuadrotorSim(params, _StillAir(params.simulation.physics_dt_s))  # type: ignore[arg-type]
+
+
+class MujocoTwinPredictor(Predictor):
+    """The twin of the module docstring. `params`: nominal `VehicleParams` (default: `options.params`).
+    `sim`: a `still_air_sim(params)` to reuse instead of building one (the MJCF compile and the ground
+    settling cost more than a short forward run's physics); the first estimate resets it completely, so a
+    used one predicts exactly as a new one."""
+
+    def __init__(self, options: TwinPredictorOptions | None = None, params=None, controller_options=None,
+                 sim: QuadrotorSim | None = None) -> None:
         from skytwin.vehicle.controller import CascadeController
         from skytwin.vehicle.driver import FlightDriver
         from skytwin.vehicle.params import load_nominal_params
-        from skytwin.vehicle.sim import QuadrotorSim
 
         self.options = o = options or TwinPredictorOptions()
         self.params = params if params is not None else load_nominal_params(o.params)
-        self.sim = QuadrotorSim(self.params, _StillAir(self.params.simulation.physics_dt_s))  # type: ignore[arg-type]
+        self.sim = sim if sim is not None else still_air_sim(self.params)
         self.controller = CascadeController(self.params, controller_options)
         self.setpoints = _QueuedSetpoints(o.setpoint_max_extrapolation_s)
         self.driver = FlightDriver(self.sim, self.controller, self.setpoints, reset_sim=False)  # type: ignore[arg-type]
