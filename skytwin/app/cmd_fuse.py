@@ -13,7 +13,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Fuse a dataset's sensors into the causal ENU body trajectory --out (TUM, with NAME.cov.csv "
         "beside it; pose-graph modes also write NAME.fixes.csv, one GPS decision per fix). vo_imu and "
         "gps_vo_imu* run the VIO themselves unless --vio gives its output. Reads only mav0/imu0, gps0 "
-        "(and cam0/depth0 for the VIO); never the truth.",
+        "(and cam0/depth0 for the VIO); never the truth. A dataset holds no ground ranges (`skytwin run` "
+        "measures them from the depth images in flight and gives them to its gps_vo_imu), so gps_vo_imu "
+        "here runs without them.",
     )
     parser.add_argument("dataset", metavar="DATASET", help="dataset folder (with mav0/)")
     parser.add_argument("--mode", required=True, choices=MODES, help="which fusion to run (see the verb's description)")
