@@ -66,12 +66,16 @@ def ensure_dataset(data_dir: Path, scenario: str, seed: int, duration: float | N
 
 #: the VIO's camera–IMU calibration modes: `off` trusts sensor.yaml as a global-shutter camera, `row-time` (the
 #: default) adds the rolling shutter's row times from sensor.yaml, `time-offset` also estimates the camera–IMU
-#: time offset, `online` the time offset and the mount rotation
+#: time offset, `online` the time offset and the mount rotation (from frame pairs); `mount` puts the mount in the
+#: VIO's smoother, `mount-offset` also estimates the time offset from the pairs
 CALIBRATION_MODES = {
     "off": {"rolling_shutter": False},
     "row-time": {},
     "time-offset": {"time_offset": True},
     "online": {"time_offset": True, "extrinsic_rotation": True},
+    "mount": {"mount_in_smoother": True},
+    "mount-offset": {"mount_in_smoother": True, "time_offset": True},
+    "mount-intrinsics": {"mount_in_smoother": True, "intrinsics_in_smoother": True},
 }
 
 
@@ -109,6 +113,17 @@ def run_vio(dataset: Path, calibration: str = "row-time") -> dict:
     stages = {"read_png": t_read, **vio.stats.time_s}
     return {"estimates": estimates, "t_proc": t_proc, "t_read": t_read, "duration": duration, "stages": stages,
             "rss": rss, "stats": vio.stats, "frames": n, "calibration": vio.calibration}
+
+
+def intrinsics_errors(dataset: Path, calibration) -> dict | None:
+    """The written and the smoother's final fx, fy, cx, cy minus truth/calibration.yaml's [px] (evaluation only), or
+    None when the intrinsics were not estimated."""
+    if calibration is None or calibration.intrinsics is None:
+        return None
+    true = np.asarray(TruthReader(dataset).calibration()["cam0"]["intrinsics"], float)
+    written = np.asarray(EurocReader(dataset).sensor_yaml("cam0")["intrinsics"], float)
+    return {"prior": (written - true).tolist(), "final": (calibration.intrinsics[1] - true).tolist(),
+            "final_sigma": calibration.intrinsics[2].tolist()}
 
 
 def calibration_errors(dataset: Path, calibration, after_s: float = 30.0) -> dict | None:
@@ -258,7 +273,9 @@ def main() -> None:
     parser.add_argument("--calibration", nargs="+", choices=tuple(CALIBRATION_MODES), default=["row-time"],
                         help="the VIO's calibration modes, each run on every dataset: off (sensor.yaml, global "
                              "shutter), row-time (the default: + rolling-shutter row times), time-offset (+ the "
-                             "time offset estimated), online (+ time offset and mount rotation estimated)")
+                             "time offset estimated), online (+ time offset and mount rotation estimated from frame "
+                             "pairs), mount (row-time + the mount as a state of the smoother), mount-offset (mount + "
+                             "the time offset), mount-intrinsics (mount + fx, fy, cx, cy as states)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     parser.add_argument("--stream-sim-s", type=float, default=0.0,
                         help="also fly this long in the simulator, streaming into the VIO from memory (RSS check)")
@@ -287,8 +304,10 @@ def main() -> None:
                 r["rss_mb"] = run["rss"]
                 sig = [float(np.sqrt(np.trace(e.covariance[:3, :3]))) for e in est]
                 r["final_position_sigma_m"] = sig[-1]
-                if CALIBRATION_MODES[mode].get("time_offset") or CALIBRATION_MODES[mode].get("extrinsic_rotation"):
+                estimated = ("time_offset", "extrinsic_rotation", "mount_in_smoother")
+                if any(CALIBRATION_MODES[mode].get(k) for k in estimated):
                     r["calibration_errors"] = calibration_errors(dataset, run["calibration"])
+                    r["intrinsics"] = intrinsics_errors(dataset, run["calibration"])
                 if not args.no_baseline and mode == args.calibration[0]:
                     log.info("cv2.Odometry on %s", dataset)
                     base = run_cv_odometry(dataset)
@@ -329,8 +348,12 @@ def main() -> None:
               f"re-inits {r['reinits']}")
         errors = r.get("calibration_errors")
         if errors:
-            print("  calibration errors vs truth (δ [ms], rotation [°]): " + "; ".join(
-                f"{k} {e['time_offset_ms']:+.2f} ms, {e['rotation_deg']:.3f}°" for k, e in errors.items()))
+            print("  calibration errors vs truth (δ [ms], rotation [°], translation [mm]): " + "; ".join(
+                f"{k} {e['time_offset_ms']:+.2f} ms, {e['rotation_deg']:.3f}°, {e['translation_mm']:.1f} mm"
+                for k, e in errors.items()))
+        if r.get("intrinsics"):
+            print("  intrinsics errors vs truth (fx, fy, cx, cy [px]): " + "; ".join(
+                f"{k} {np.round(v, 2).tolist()}" for k, v in r["intrinsics"].items()))
     if stream:
         rss = stream["rss_mb"]
         print(f"- simulator stream {stream['duration_s']:.0f} s: VIO {stream['vio_s']:.0f} s "

@@ -12,6 +12,14 @@ Factors:
 - priors on the first keyframe (and after a re-initialisation), a weak BetweenFactorPose3 per keyframe
   in vo mode (no IMU).
 
+With `calibration.mount_in_smoother` the camera mount is a state, E (Pose3 T_body_camera, prior at the written
+`T_BS`), as OpenVINS keeps its extrinsics in its filter: each pixel is a ProjectionFactorPPP on (X(k), E, L(j))
+and each depth a RangeFactorWithTransform3D from the camera's centre (the written mount translation; a range does
+not depend on the mount's rotation) to the landmark, σ_range = |ray|·Z²·σ_d / (f_x·b): the virtual-stereo factor's
+own error model, split into its independent pixel and disparity parts. E is re-stamped at every update, so the
+lag never marginalises it; what the keyframes that left the window knew of it stays in the smoother's
+marginal prior.
+
 The smoother is gtsam.IncrementalFixedLagSmoother (or BatchFixedLagSmoother) with `lag_s`; keys older
 than the lag are marginalised. The latest pose's marginal covariance is in gtsam's Pose3 tangent order
 (rotation, translation; body frame) and is converted by `world_covariance`.
@@ -23,6 +31,7 @@ import time
 from dataclasses import dataclass
 
 import gtsam
+import gtsam_unstable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -32,6 +41,10 @@ from skytwin.vio.options import VioConfig
 X = gtsam.symbol_shorthand.X
 V = gtsam.symbol_shorthand.V
 B = gtsam.symbol_shorthand.B
+E = gtsam.symbol_shorthand.E(0)  #: the camera mount T_body_camera, when it is a state of the smoother
+KCAL = gtsam.symbol_shorthand.K(0)  #: the pinhole intrinsics (Cal3_S2), when they are a state too
+#: the mount's marginal covariance is recomputed every this many keyframes (for its σ and a restart's prior)
+MOUNT_COVARIANCE_EVERY = 10
 
 
 @dataclass
@@ -91,6 +104,23 @@ class Backend:
         # (u_L, u_R, v) with u_R = u_L − disparity: correlated through the shared u_L
         stereo_cov = np.array([[sp, sp, 0.0], [sp, sp + sd, 0.0], [0.0, 0.0, sp]])
         self.stereo_noise = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Gaussian.Covariance(stereo_cov))
+        c = config.calibration
+        #: the mount is a state of the smoother (vio mode only: vo mode has no gravity to tell it from the pose)
+        self.mount_state = bool(c.mount_in_smoother and config.mode == "vio")
+        self.mount_prior = gtsam.Pose3(config.T_body_camera_array)
+        self.mount_prior_sigmas = np.array([np.radians(c.rotation_prior_sigma_deg)] * 3
+                                           + [c.mount_translation_sigma_m] * 3)
+        self.mount_covariance: np.ndarray | None = None  #: E's 6×6 marginal (Pose3 tangent), when computed
+        self.mount_covariance_fresh = False  #: the last update recomputed it
+        self.intrinsics_state = self.mount_state and c.intrinsics_in_smoother
+        self.intrinsics_prior = self.K
+        pp = c.principal_point_prior_sigma_px
+        self.intrinsics_prior_sigmas = np.array([c.focal_prior_sigma * intrinsics.fx,  # fx, fy, skew, cx, cy
+                                                 c.focal_prior_sigma * intrinsics.fy, 1e-6, pp, pp])
+        self.intrinsics_covariance: np.ndarray | None = None
+        self._camera_centre = gtsam.Pose3(gtsam.Rot3(), self.mount_prior.translation())
+        self._huber = huber
+        self.range_factors = 0  #: depth factors added in the mount-state form (not counted as visual factors)
         self.smoother = None
         self.estimate = gtsam.Values()
         self.latest: KeyframeState | None = None
@@ -101,13 +131,48 @@ class Backend:
 
     # -- factor builders ------------------------------------------------------------------------
     def mono_factor(self, k: int, key: int, uv: np.ndarray) -> gtsam.NonlinearFactor:
+        if self.intrinsics_state:
+            return gtsam_unstable.ProjectionFactorPPPCCal3_S2(np.asarray(uv, float), self.mono_noise, X(k), E, key,
+                                                              KCAL, False, False)
+        if self.mount_state:
+            return gtsam_unstable.ProjectionFactorPPPCal3_S2(np.asarray(uv, float), self.mono_noise, X(k), E, key,
+                                                             self.K, False, False)
         return gtsam.GenericProjectionFactorCal3_S2(np.asarray(uv, float), self.mono_noise, X(k), key, self.K,
                                                     self.T_body_camera)
 
-    def stereo_factor(self, k: int, key: int, uv: np.ndarray, depth_m: float) -> gtsam.NonlinearFactor:
+    def add_depth_observation(self, graph: gtsam.NonlinearFactorGraph, k: int, key: int, uv: np.ndarray,
+                              depth_m: float) -> None:
+        """Landmark `key` seen at pixel `uv` with depth [m] from keyframe k: one virtual-stereo factor, or a
+        projection and a range factor when the mount is a state (the range is not counted as a visual factor)."""
         u, v = float(uv[0]), float(uv[1])
-        measured = gtsam.StereoPoint2(u, u - self.fx_b / depth_m, v)
-        return gtsam.GenericStereoFactor3D(measured, self.stereo_noise, X(k), key, self.K_stereo, self.T_body_camera)
+        if not self.mount_state:
+            measured = gtsam.StereoPoint2(u, u - self.fx_b / depth_m, v)
+            graph.add(gtsam.GenericStereoFactor3D(measured, self.stereo_noise, X(k), key, self.K_stereo,
+                                                  self.T_body_camera))
+            return
+        graph.add(self.mono_factor(k, key, uv))
+        K = self.K
+        ray_norm = float(np.sqrt(1.0 + ((u - K.px()) / K.fx()) ** 2 + ((v - K.py()) / K.fy()) ** 2))
+        sigma = ray_norm * depth_m ** 2 * self.options.disparity_sigma / self.fx_b
+        noise = gtsam.noiseModel.Robust.Create(self._huber, gtsam.noiseModel.Isotropic.Sigma(1, sigma))
+        graph.add(gtsam.RangeFactorWithTransform3D(X(k), key, ray_norm * depth_m, noise, self._camera_centre))
+        self.range_factors += 1
+
+    def mount_runaway(self) -> bool:
+        """The mount state has left its prior by more than `gate_sigmas` prior σ in rotation (or translation)."""
+        if not self.mount_state or not self.estimate.exists(E):
+            return False
+        delta = self.mount_prior.localCoordinates(self.estimate.atPose3(E))
+        gate = self.config.calibration.gate_sigmas * self.mount_prior_sigmas
+        return bool(np.linalg.norm(delta[:3]) > gate[0] or np.linalg.norm(delta[3:]) > gate[3])
+
+    def reset_mount(self) -> None:
+        """Forget what the mount learnt: the next `start` puts it back at the written prior."""
+        self.mount_covariance = None
+        self.intrinsics_covariance = None
+        self.T_body_camera = self.mount_prior
+        self.K = self.intrinsics_prior
+        self.estimate = gtsam.Values()
 
     def camera_pose(self, body_pose: gtsam.Pose3) -> gtsam.Pose3:
         """T_world_camera for a body pose T_world_body."""
@@ -148,6 +213,23 @@ class Backend:
         graph.add(gtsam.PriorFactorPose3(X(k), nav.pose(), gtsam.noiseModel.Diagonal.Sigmas(pose_sigmas)))
         values.insert(X(k), nav.pose())
         stamps = {X(k): t}
+        if self.mount_state:
+            # a restart keeps what the mount had learnt: its estimate, and its marginal when one was computed
+            mount = self.estimate.atPose3(E) if self.estimate.exists(E) else self.mount_prior
+            cov = self.mount_covariance
+            noise = (gtsam.noiseModel.Gaussian.Covariance(cov) if cov is not None and np.isfinite(cov).all()
+                     else gtsam.noiseModel.Diagonal.Sigmas(self.mount_prior_sigmas))
+            graph.add(gtsam.PriorFactorPose3(E, mount, noise))
+            values.insert(E, mount)
+            stamps[E] = t
+        if self.intrinsics_state:
+            K = self.estimate.atCal3_S2(KCAL) if self.estimate.exists(KCAL) else self.intrinsics_prior
+            cov = self.intrinsics_covariance
+            noise = (gtsam.noiseModel.Gaussian.Covariance(cov) if cov is not None and np.isfinite(cov).all()
+                     else gtsam.noiseModel.Diagonal.Sigmas(self.intrinsics_prior_sigmas))
+            graph.add(gtsam.PriorFactorCal3_S2(KCAL, K, noise))
+            values.insert(KCAL, K)
+            stamps[KCAL] = t
         if self.config.mode == "vio":
             vs = o.prior_velocity_sigma_m_s if velocity_sigma is None else velocity_sigma
             graph.add(gtsam.PriorFactorVector(V(k), nav.velocity(), gtsam.noiseModel.Isotropic.Sigma(3, vs)))
@@ -196,6 +278,10 @@ class Backend:
         for key, p in new_points.items():
             values.insert(key, gtsam.Point3(*p))
         stamps.update(landmark_stamps)
+        if self.mount_state:
+            stamps[E] = t  # never older than the newest keyframe: the lag does not marginalise the mount
+        if self.intrinsics_state:
+            stamps[KCAL] = t
         return self._update(graph, values, stamps, k, t)
 
     def _update(self, graph, values, stamps, k: int, t: float) -> KeyframeState:
@@ -213,6 +299,15 @@ class Backend:
             self.time_s += time.perf_counter() - t0
             self.updates += 1
         pose = self.estimate.atPose3(X(k))
+        if self.mount_state:
+            self.T_body_camera = self.estimate.atPose3(E)
+            self.mount_covariance_fresh = self.mount_covariance is None or self.updates % MOUNT_COVARIANCE_EVERY == 0
+            if self.mount_covariance_fresh:
+                self.mount_covariance = np.asarray(self.smoother.marginalCovariance(E))
+                if self.intrinsics_state:
+                    self.intrinsics_covariance = np.asarray(self.smoother.marginalCovariance(KCAL))
+            if self.intrinsics_state:
+                self.K = self.estimate.atCal3_S2(KCAL)  # what new landmarks, PnP and the gates use
         if self.config.mode == "vio":
             vel = np.asarray(self.estimate.atVector(V(k)))
             bias = self.estimate.atConstantBias(B(k))

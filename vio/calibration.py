@@ -62,6 +62,8 @@ class CalibrationEstimate:
     time_offset_sigma_s: float
     rotation_sigma_rad: np.ndarray
     pairs: int
+    translation_m: np.ndarray | None = None  #: the mount translation [m] and its σ, when it was estimated
+    translation_sigma_m: np.ndarray | None = None
 
 
 @dataclass
@@ -123,6 +125,10 @@ class OnlineCalibration:
         self.t_bc = T[:3, 3].copy()  #: the mount translation [m] (the prior; not estimated)
         self.K: np.ndarray | None = None  #: the pinhole camera matrix, set with the first frame
         self.R = self.R_prior  # current estimate
+        self.t_mount: np.ndarray | None = None  #: the smoother's mount translation [m] and σ (mount_in_smoother)
+        #: the smoother's latest intrinsics: (t [s], (fx, fy, cx, cy) [px], their σ) (intrinsics_in_smoother)
+        self.intrinsics: tuple[float, np.ndarray, np.ndarray] | None = None
+        self.sigma_t_mount: np.ndarray | None = None
         self.delta = 0.0
         self.sigma_rot = np.full(3, np.radians(options.rotation_prior_sigma_deg))
         self.sigma_delta = options.time_offset_prior_sigma_s
@@ -137,8 +143,37 @@ class OnlineCalibration:
         self.stats = {"pairs": 0, "solves": 0, "refused": 0, "thin_pairs": 0}
 
     @property
-    def enabled(self) -> bool:
+    def pairs_enabled(self) -> bool:
+        """The frame-pair solve runs: for the time offset or the pairs' mount rotation."""
         return self.options.time_offset or self.options.extrinsic_rotation
+
+    @property
+    def enabled(self) -> bool:
+        """Anything is estimated (and so written to the calibration CSV)."""
+        return self.pairs_enabled or self.options.mount_in_smoother
+
+    def record_mount(self, t: float, T_body_camera: np.ndarray, covariance_pose3: np.ndarray,
+                     intrinsics: np.ndarray | None = None,
+                     intrinsics_sigma: np.ndarray | None = None) -> CalibrationEstimate:
+        """The smoother's mount estimate at `t` [s] with its 6×6 Pose3-tangent marginal (rotation, translation; camera
+        frame), beside the pairs' current time offset: one history row. `intrinsics` (fx, fy, cx, cy [px]) and
+        their σ, when the smoother estimates them too, are kept as the latest in `self.intrinsics`."""
+        if intrinsics is not None:
+            self.intrinsics = (float(t), np.asarray(intrinsics, float), np.asarray(intrinsics_sigma, float))
+        T = np.asarray(T_body_camera, float)
+        R_bc = Rotation.from_matrix(T[:3, :3])
+        rho = (R_bc * self.R_prior.inv()).as_rotvec()  # body frame: R_bc = Exp(ρ)·R_prior
+        # the tangent is in the camera frame; rotation and translation σ are rotated into the body frame
+        R = R_bc.as_matrix()
+        self.R = R_bc
+        self.sigma_rot = np.sqrt(np.clip(np.diag(R @ covariance_pose3[:3, :3] @ R.T), 0.0, None))
+        self.t_mount = T[:3, 3].copy()
+        self.sigma_t_mount = np.sqrt(np.clip(np.diag(R @ covariance_pose3[3:, 3:] @ R.T), 0.0, None))
+        estimate = CalibrationEstimate(float(t), self.delta, R, rho, self.sigma_delta, self.sigma_rot,
+                                       len(self._pairs), self.t_mount, self.sigma_t_mount)
+        self.history.append(estimate)
+        self.stats["mount_updates"] = self.stats.get("mount_updates", 0) + 1
+        return estimate
 
     # -- inputs ---------------------------------------------------------------------------------
     def add_gyro(self, t: float, gyro: np.ndarray) -> None:
@@ -155,7 +190,7 @@ class OnlineCalibration:
         """A tracked frame at `t` (IMU clock, written shift applied): track ids, pinhole pixels at the middle-row
         time (rolling shutter removed), depth [m] at each (NaN if none), and the VIO's propagated world
         velocity [m/s], attitude and gyro bias [rad/s]. Returns a new estimate when a solve ran."""
-        if not self.enabled or self.K is None:
+        if not self.pairs_enabled or self.K is None:
             return None
         o = self.options
         ids = np.asarray(ids, np.int64)
@@ -290,7 +325,8 @@ class OnlineCalibration:
         scale = np.sqrt(weights)[:, None] / sigma
         r0 = self._residuals(data, self.R.as_matrix(), self.delta, scale)
         rot_on, delta_on = o.extrinsic_rotation, o.time_offset
-        R_fixed, delta_fixed = self.R_prior, 0.0
+        # with the mount in the VIO's smoother the pairs take its latest rotation as known
+        R_fixed, delta_fixed = (self.R if o.mount_in_smoother else self.R_prior), 0.0
 
         def unpack(values: gtsam.Values) -> tuple[np.ndarray, float]:
             R_bc = values.atRot3(C(0)).matrix() if rot_on else R_fixed.as_matrix()
@@ -344,7 +380,7 @@ class OnlineCalibration:
             A = R_bc.as_matrix()  # a right (camera-side) perturbation ξ is a body-frame one R·ξ
             sigma_rot = np.sqrt(np.clip(np.diag(A @ cov_right @ A.T), 0.0, None))
         else:
-            sigma_rot = np.full(3, np.radians(o.rotation_prior_sigma_deg))
+            sigma_rot = self.sigma_rot if o.mount_in_smoother else np.full(3, np.radians(o.rotation_prior_sigma_deg))
         sigma_delta = float(np.sqrt(max(marginals.marginalCovariance(D(0))[0, 0], 0.0))) if delta_on \
             else o.time_offset_prior_sigma_s
         if (np.linalg.norm(rho) > o.gate_sigmas * np.radians(o.rotation_prior_sigma_deg)
@@ -353,7 +389,8 @@ class OnlineCalibration:
             return None
         self.R, self.delta, self.sigma_rot, self.sigma_delta = R_bc, delta, sigma_rot, sigma_delta
         self.stats["solves"] += 1
-        estimate = CalibrationEstimate(t, delta, R_bc.as_matrix(), rho, sigma_delta, sigma_rot, len(self._pairs))
+        estimate = CalibrationEstimate(t, delta, R_bc.as_matrix(), rho, sigma_delta, sigma_rot, len(self._pairs),
+                                       self.t_mount, self.sigma_t_mount)
         self.history.append(estimate)
         return estimate
 
@@ -377,12 +414,15 @@ class OnlineCalibration:
 
 def calibration_table(calibration: OnlineCalibration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The solves as `skytwin.io.calibration_csv` rows: t [s], (timeshift_cam_imu [s] = written + δ, R_bc as
-    a rotation vector [rad], t_bc [m]) and their 1-σ (the translation's is its prior's: not estimated)."""
+    a rotation vector [rad], t_bc [m]) and their 1-σ (the translation's is its prior's unless the smoother
+    estimated the mount)."""
     o = calibration.options
     history = calibration.history
     t = np.array([h.t for h in history], float)
     values = np.array([[o.written_timeshift_s + h.time_offset_s, *Rotation.from_matrix(h.R_body_camera).as_rotvec(),
-                        *calibration.t_bc] for h in history], float).reshape(-1, 7)
-    sigmas = np.array([[h.time_offset_sigma_s, *h.rotation_sigma_rad, *np.full(3, o.translation_prior_sigma_m)]
-                       for h in history], float).reshape(-1, 7)
+                        *(calibration.t_bc if h.translation_m is None else h.translation_m)] for h in history],
+                      float).reshape(-1, 7)
+    sigmas = np.array([[h.time_offset_sigma_s, *h.rotation_sigma_rad,
+                        *(np.full(3, o.translation_prior_sigma_m) if h.translation_sigma_m is None
+                          else h.translation_sigma_m)] for h in history], float).reshape(-1, 7)
     return t, values, sigmas

@@ -122,6 +122,7 @@ class Vio:
         self.calibration = OnlineCalibration(self.config.calibration, self.config.T_body_camera_array)
         self.stats.calibration = self.calibration.stats
         self._flow: tuple[TrackSet, float, np.ndarray | None] | None = None  # last frame's tracks, dt, homography
+        self._visual_count = 0  #: visual factors of the last keyframe (a projection, or a virtual-stereo pair)
         self._rows = 0
 
     @property
@@ -291,7 +292,7 @@ class Vio:
     def _calibrate(self, t: float, depth_m: np.ndarray) -> None:
         """Feed the frame's tracks and the propagated state to the online calibration (vio mode); a
         well-observed rotation replaces the mount the backend's new factors use."""
-        if not self.calibration.enabled or self.config.mode != "vio" or not self.initialised:
+        if not self.calibration.pairs_enabled or self.config.mode != "vio" or not self.initialised:
             return
         tracks = self.frontend.tracks
         nav = self.propagator.predict()
@@ -347,7 +348,7 @@ class Vio:
         visual, new_points, stamps, observed = self._visual_factors(k, t, self._measured(tracks), depth_m,
                                                                     nav_guess.pose(), depth_uv=tracks.uv)
         self.stats.time_s["landmarks"] += time.perf_counter() - t0
-        status = "ok" if visual.size() >= MIN_VISUAL_FACTORS else "imu_only"
+        status = "ok" if self._visual_count >= MIN_VISUAL_FACTORS else "imu_only"
         t0 = time.perf_counter()
         try:
             if first:
@@ -376,6 +377,23 @@ class Vio:
             state = self._reinitialise(k, t, nav_guess, bias_guess)
             status = "reinit"
             observed = []
+        if self.backend.mount_runaway():
+            # the gate on the mount's prior: a state that ran away is put back at the prior, and the smoother restarts
+            self.stats.calibration["mount_refused"] = self.stats.calibration.get("mount_refused", 0) + 1
+            log.warning("VIO at t=%.3f s: the camera mount left its prior by more than %g σ; reset to sensor.yaml",
+                        t, cfg.calibration.gate_sigmas)
+            self.backend.reset_mount()
+            state = self._reinitialise(k, t, nav_guess, bias_guess)
+            status, observed = "reinit", []
+        if self.backend.mount_state:
+            self._T_bc = self.backend.T_body_camera
+            if self.backend.mount_covariance_fresh:
+                be = self.backend
+                intrinsics = sigma = None
+                if be.intrinsics_state:
+                    intrinsics = np.array([be.K.fx(), be.K.fy(), be.K.px(), be.K.py()])
+                    sigma = np.sqrt(np.clip(np.diag(be.intrinsics_covariance)[[0, 1, 3, 4]], 0.0, None))
+                self.calibration.record_mount(t, self._T_bc.matrix(), be.mount_covariance, intrinsics, sigma)
         self.stats.time_s["backend"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         self._after_update(k, t, observed)
@@ -484,9 +502,11 @@ class Vio:
         new_points: dict[int, np.ndarray] = {}
         stamps: dict[int, float] = {}
         observed: list[tuple[int, np.ndarray]] = []
+        self._visual_count = 0
         if len(tracks) == 0:
             return graph, new_points, stamps, observed
         depth = self._depth_at(depth_m, tracks.uv if depth_uv is None else depth_uv)
+        ranges_before = be.range_factors
         T_wc = be.camera_pose(body_pose)
         old, fresh_depth, fresh_mono = [], [], []
         for i, tid in enumerate(tracks.ids):
@@ -505,8 +525,10 @@ class Vio:
             if budget <= 0:
                 break
             uv = tracks.uv[i]
-            f = be.stereo_factor(k, lm.key, uv, depth[i]) if np.isfinite(depth[i]) else be.mono_factor(k, lm.key, uv)
-            graph.add(f)
+            if np.isfinite(depth[i]):
+                be.add_depth_observation(graph, k, lm.key, uv, depth[i])
+            else:
+                graph.add(be.mono_factor(k, lm.key, uv))
             lm.observations += 1
             lm.last_t = t
             stamps[lm.key] = t
@@ -524,7 +546,7 @@ class Vio:
             lm.position_world, lm.last_t, lm.observations, lm.pending = p, t, 1, []
             new_points[key] = p
             stamps[key] = t
-            graph.add(be.stereo_factor(k, key, uv, depth[i]))
+            be.add_depth_observation(graph, k, key, uv, depth[i])
             observed.append((lm.track_id, uv))
             self.stats.landmarks_added += 1
             budget -= 1
@@ -577,7 +599,8 @@ class Vio:
             observed.append((lm.track_id, uv))
             self.stats.landmarks_added += 1
             budget -= 1
-        self.stats.visual_factors += graph.size()
+        self._visual_count = graph.size() - (be.range_factors - ranges_before)  # a depth's range factor not counted
+        self.stats.visual_factors += self._visual_count
         return graph, new_points, stamps, observed
 
     def _after_update(self, k: int, t: float, observed: list[tuple[int, np.ndarray]]) -> None:

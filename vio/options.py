@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from skytwin.core.checks import check_pose
 from skytwin.core.config import StrictModel, merge_one_level, validate, validate_merged
@@ -126,13 +126,23 @@ class CalibrationOptions(StrictModel):
     #: the two estimated states are off by default: on the realistic rig their estimates are not yet
     #: better than the written prior (BENCHMARKS.md, "Online calibration"); the row-time model is on
     time_offset: bool = False  # estimate the camera–IMU time offset
-    extrinsic_rotation: bool = False  # estimate the camera–IMU mount rotation
+    extrinsic_rotation: bool = False  # estimate the camera–IMU mount rotation from frame pairs
+    #: the mount (rotation and translation) as a state of the VIO's smoother, seen by every landmark over the
+    #: whole flight (`skytwin.vio.backend`); excludes `extrinsic_rotation`
+    mount_in_smoother: bool = False
+    #: with the mount in the smoother, also the pinhole intrinsics fx, fy, cx, cy (ProjectionFactorPPPC)
+    intrinsics_in_smoother: bool = False
+    focal_prior_sigma: float = Field(0.01, gt=0.0)  # relative σ of fx and fy's prior (a user's belief)
+    principal_point_prior_sigma_px: float = Field(4.0, gt=0.0)  # σ of cx and cy's prior [px]
     rolling_shutter: bool = True  # compensate each row's readout time when the camera is rolling
     line_delay_s: float | None = Field(None, ge=0.0, le=1e-3)  # s per row; None = a global shutter
     written_timeshift_s: float = 0.0  # sensor.yaml's timeshift_cam_imu [s] (already applied to the stamps)
     time_offset_prior_sigma_s: float = Field(0.01, gt=0.0)
     rotation_prior_sigma_deg: float = Field(1.0, gt=0.0)
-    translation_prior_sigma_m: float = Field(0.01, gt=0.0)  # reported only: not observable from rotations
+    translation_prior_sigma_m: float = Field(0.01, gt=0.0)  # the written mount translation's σ (reported)
+    #: the smoother's prior σ on the mount translation [m]: held near the written value, since left at
+    #: `translation_prior_sigma_m` it ran 2–3 cm off and took up the depth's errors (BENCHMARKS.md)
+    mount_translation_sigma_m: float = Field(0.001, gt=0.0)
     gate_sigmas: float = Field(4.0, gt=0.0)  # an estimate farther than this many prior σ is refused
     apply_below: float = Field(0.5, gt=0.0, le=1.0)  # used once its σ < this × the prior σ
     max_pair_interval_s: float = Field(0.12, gt=0.0)  # consecutive frames further apart are not paired
@@ -146,6 +156,15 @@ class CalibrationOptions(StrictModel):
     window_pairs: int = Field(600, ge=10)  # the newest pairs kept (30 s at 20 Hz)
     min_pairs: int = Field(20, ge=2)
     solve_every: int = Field(20, ge=1)  # pairs between solves
+
+    @model_validator(mode="after")
+    def _one_mount_estimate(self) -> CalibrationOptions:
+        if self.extrinsic_rotation and self.mount_in_smoother:
+            raise ValueError("extrinsic_rotation and mount_in_smoother both estimate the mount rotation; "
+                             "switch one off")
+        if self.intrinsics_in_smoother and not self.mount_in_smoother:
+            raise ValueError("intrinsics_in_smoother needs mount_in_smoother (one factor takes both)")
+        return self
 
 
 class VioConfig(StrictModel):

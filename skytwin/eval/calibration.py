@@ -24,9 +24,15 @@ def _rotation(T: Any) -> Rotation:
     return Rotation.from_matrix(np.asarray(data, float).reshape(4, 4)[:3, :3])
 
 
+def _translation(T: Any) -> np.ndarray:
+    data = T["data"] if isinstance(T, dict) else T
+    return np.asarray(data, float).reshape(4, 4)[:3, 3]
+
+
 def calibration_errors(dataset: str | Path, t: np.ndarray, values: np.ndarray, sigmas: np.ndarray,
                        after_s: float = 30.0) -> dict[str, Any] | None:
-    """{"prior": {time_offset_ms, rotation_deg}, "at_30s" / "final": the same plus their 1-σ} (the estimate
+    """{"prior": {time_offset_ms, rotation_deg, translation_mm}, "at_30s" / "final": the same plus the time offset's
+    and the rotation's 1-σ} (the estimate
     keys only when the table has rows), or None for a dataset without truth/calibration.yaml or camera truth.
 
     `t` [s], `values` and `sigmas` (N×7, `timeshift_s, rx, ry, rz, tx, ty, tz`) as `calibration_table` or
@@ -38,9 +44,11 @@ def calibration_errors(dataset: str | Path, t: np.ndarray, values: np.ndarray, s
     R_true = _rotation(cam_true["T_BS"])
     shift_true = float(cam_true["timeshift_cam_imu"])
     shift_written = float(cam_written.get("timeshift_cam_imu", 0.0))
+    t_true = _translation(cam_true["T_BS"])
     out: dict[str, Any] = {"prior": {
         "time_offset_ms": 1e3 * (shift_written - shift_true),
-        "rotation_deg": float(np.degrees((_rotation(cam_written["T_BS"]) * R_true.inv()).magnitude()))}}
+        "rotation_deg": float(np.degrees((_rotation(cam_written["T_BS"]) * R_true.inv()).magnitude())),
+        "translation_mm": float(1e3 * np.linalg.norm(_translation(cam_written["T_BS"]) - t_true))}}
     t = np.asarray(t, float).reshape(-1)
     if not len(t):
         return out
@@ -54,5 +62,6 @@ def calibration_errors(dataset: str | Path, t: np.ndarray, values: np.ndarray, s
                       "time_offset_ms": 1e3 * (values[i, 0] - shift_true),
                       "time_offset_sigma_ms": 1e3 * sigmas[i, 0],
                       "rotation_deg": float(np.degrees((R_estimate * R_true.inv()).magnitude())),
-                      "rotation_sigma_deg": float(np.degrees(np.max(sigmas[i, 1:4])))}
+                      "rotation_sigma_deg": float(np.degrees(np.max(sigmas[i, 1:4]))),
+                      "translation_mm": float(1e3 * np.linalg.norm(values[i, 4:7] - t_true))}
     return out

@@ -304,7 +304,8 @@ def vio_calibration_score(flight) -> dict:
 
     calibration = flight.online.calibration
     o = calibration.options if calibration is not None else None
-    estimated = {"time_offset": bool(o and o.time_offset), "extrinsic_rotation": bool(o and o.extrinsic_rotation)}
+    estimated = {"time_offset": bool(o and o.time_offset),  # the mount from frame pairs or as a smoother state
+                 "extrinsic_rotation": bool(o and (o.extrinsic_rotation or o.mount_in_smoother))}
     table = calibration_table(calibration) if calibration is not None and calibration.enabled \
         else (np.zeros(0), np.zeros((0, 7)), np.zeros((0, 7)))
     return {"estimated": estimated, "errors": calibration_errors(flight.dataset, *table)}

@@ -123,13 +123,20 @@ def test_vio_never_imports_scene_vehicle_or_truth():
             assert forbidden not in text, f"{path.name} mentions {forbidden}"
 
 
-def test_online_calibration_outputs_byte_identical_without_truth(tmp_path):
+@pytest.fixture(scope="module")
+def realistic_short(tmp_path_factory) -> Path:
+    """9 s of `default` (seed 7) on the realistic rig: its written mount is 1.07° and 13 mm off the rig's."""
+    from skytwin.flight.generate import generate
+
+    return generate("default", tmp_path_factory.mktemp("real") / "real", duration_s=9.0, seed=7, progress=False).out
+
+
+def test_online_calibration_outputs_byte_identical_without_truth(realistic_short, tmp_path):
     """On the realistic rig with the online calibration switched on, `skytwin vio` also writes
     OUT.calibration.csv; its solves are deterministic and deleting the dataset's truth changes no byte."""
-    from skytwin.flight.generate import generate
     from skytwin.io.calibration_csv import read_calibration_csv
 
-    data = generate("default", tmp_path / "real", duration_s=9.0, seed=7, progress=False).out
+    data = realistic_short
     copy = tmp_path / "no_truth"
     shutil.copytree(data, copy, symlinks=True)
     shutil.rmtree(copy / "mav0" / "state_groundtruth_estimate0")
@@ -147,3 +154,87 @@ def test_online_calibration_outputs_byte_identical_without_truth(tmp_path):
     assert np.isfinite(values).all() and (sigmas > 0).all()
     # the written timeshift is 0 and the prior σ 10 ms: a solve stays inside its 4-σ gate
     assert np.abs(values[:, 0]).max() <= 0.04
+
+
+def _mount_error_deg(T_est: np.ndarray, T_true: np.ndarray) -> float:
+    from scipy.spatial.transform import Rotation
+
+    rel = Rotation.from_matrix(T_est[:3, :3]) * Rotation.from_matrix(T_true[:3, :3]).inv()
+    return float(np.degrees(np.linalg.norm(rel.as_rotvec())))
+
+
+def test_the_mount_in_the_smoother_moves_toward_the_rigs(realistic_short, tmp_path):
+    """`mount_in_smoother`: the mount is a state every landmark sees. In 9 s it ends closer to the rig's true
+    rotation than the written prior, its σ below the prior's, the run whole, and the CSV written without truth
+    (the truth is read here only to score it)."""
+    from scipy.spatial.transform import Rotation
+
+    from skytwin.io.calibration_csv import read_calibration_csv
+
+    config = tmp_path / "mount.yaml"
+    config.write_text("calibration: {mount_in_smoother: true}\n")
+    out = tmp_path / "m.txt"
+    r = _run_cli(realistic_short, out, "--config", str(config))
+    assert r.returncode == 0, r.stderr
+    t, values, sigmas = read_calibration_csv(tmp_path / "m.calibration.csv")
+    assert len(t) >= 3 and (np.diff(t) > 0).all()
+    true = TruthReader(realistic_short).calibration()["cam0"]["T_BS"]
+    T_true = np.asarray(true["data"], float).reshape(4, 4)
+    T_prior = np.asarray(_written_mount(realistic_short), float)
+    T_end = np.eye(4)
+    T_end[:3, :3] = Rotation.from_rotvec(values[-1, 1:4]).as_matrix()
+    prior_err, end_err = _mount_error_deg(T_prior, T_true), _mount_error_deg(T_end, T_true)
+    assert prior_err > 0.8
+    assert end_err < 0.75 * prior_err, f"mount {prior_err:.2f}° → {end_err:.2f}°"
+    assert np.degrees(sigmas[-1, 1:4]).max() < 0.5  # the prior's σ is 1°
+    assert "re-inits 0" in r.stderr + r.stdout
+
+
+def _written_mount(dataset: Path) -> np.ndarray:
+    """cam0's written T_BS (what the VIO takes as its prior)."""
+    import yaml
+
+    data = yaml.safe_load((dataset / "mav0" / "cam0" / "sensor.yaml").read_text())["T_BS"]["data"]
+    return np.asarray(data, float).reshape(4, 4)
+
+
+def test_a_mount_that_leaves_its_gate_is_put_back(realistic_short):
+    """A gate of 0.25 prior σ (0.25°) against a mount 1.07° off: the state is pulled past it, is reset to
+    sensor.yaml (counted) and the VIO carries on to the end of the flight."""
+    from skytwin.io.euroc import EurocReader
+    from skytwin.vio.options import VioConfig
+    from skytwin.vio.runner import run_dataset
+
+    config = VioConfig.from_euroc(EurocReader(realistic_short),
+                                  calibration={"mount_in_smoother": True, "gate_sigmas": 0.25})
+    run = run_dataset(realistic_short, config=config)
+    assert run.stats.calibration.get("mount_refused", 0) >= 1
+    assert abs(run.estimates[-1].t - run.duration_s) < 0.06
+
+
+def test_one_mount_estimate_at_a_time():
+    from skytwin.core.errors import ConfigError
+    from skytwin.vio.options import VioConfig
+
+    with pytest.raises(ConfigError, match="mount_in_smoother"):
+        VioConfig.from_dict({"calibration": {"extrinsic_rotation": True, "mount_in_smoother": True}})
+    with pytest.raises(ConfigError, match="intrinsics_in_smoother needs mount_in_smoother"):
+        VioConfig.from_dict({"calibration": {"intrinsics_in_smoother": True}})
+
+
+def test_the_intrinsics_in_the_smoother_are_recorded_with_their_sigma(realistic_short):
+    """`intrinsics_in_smoother`: fx, fy, cx, cy are states beside the mount; their latest estimate and σ are kept,
+    the σ below the prior's (1 % of f, 4 px), the estimate inside 4 prior σ of sensor.yaml's."""
+    from skytwin.io.euroc import EurocReader
+    from skytwin.vio.options import VioConfig
+    from skytwin.vio.runner import run_dataset
+
+    reader = EurocReader(realistic_short)
+    config = VioConfig.from_euroc(reader, calibration={"mount_in_smoother": True, "intrinsics_in_smoother": True})
+    run = run_dataset(realistic_short, config=config)
+    _t, value, sigma = run.calibration.intrinsics
+    written = np.asarray(reader.sensor_yaml("cam0")["intrinsics"], float)
+    prior_sigma = np.array([0.01 * written[0], 0.01 * written[1], 4.0, 4.0])
+    assert (sigma > 0).all() and (sigma < prior_sigma).all()
+    assert (np.abs(value - written) < 4 * prior_sigma).all()
+    assert run.stats.reinits == 0
