@@ -86,6 +86,13 @@ def world_covariance(pose: gtsam.Pose3, cov_pose3: np.ndarray) -> np.ndarray:
     return 0.5 * (out + out.T)
 
 
+def _restart_noise(covariance: np.ndarray | None, prior_sigmas: np.ndarray) -> gtsam.noiseModel.Base:
+    """A calibration state's prior for a restarted smoother: its last marginal, or the written prior's σ."""
+    if covariance is not None and np.isfinite(covariance).all():
+        return gtsam.noiseModel.Gaussian.Covariance(covariance)
+    return gtsam.noiseModel.Diagonal.Sigmas(prior_sigmas)
+
+
 class Backend:
     """Owns the smoother and builds factors; the estimator decides what goes in."""
 
@@ -213,20 +220,15 @@ class Backend:
         graph.add(gtsam.PriorFactorPose3(X(k), nav.pose(), gtsam.noiseModel.Diagonal.Sigmas(pose_sigmas)))
         values.insert(X(k), nav.pose())
         stamps = {X(k): t}
+        # a restart keeps what the calibration states had learnt: the estimate, and the marginal when one was computed
         if self.mount_state:
-            # a restart keeps what the mount had learnt: its estimate, and its marginal when one was computed
             mount = self.estimate.atPose3(E) if self.estimate.exists(E) else self.mount_prior
-            cov = self.mount_covariance
-            noise = (gtsam.noiseModel.Gaussian.Covariance(cov) if cov is not None and np.isfinite(cov).all()
-                     else gtsam.noiseModel.Diagonal.Sigmas(self.mount_prior_sigmas))
-            graph.add(gtsam.PriorFactorPose3(E, mount, noise))
+            graph.add(gtsam.PriorFactorPose3(E, mount, _restart_noise(self.mount_covariance, self.mount_prior_sigmas)))
             values.insert(E, mount)
             stamps[E] = t
         if self.intrinsics_state:
             K = self.estimate.atCal3_S2(KCAL) if self.estimate.exists(KCAL) else self.intrinsics_prior
-            cov = self.intrinsics_covariance
-            noise = (gtsam.noiseModel.Gaussian.Covariance(cov) if cov is not None and np.isfinite(cov).all()
-                     else gtsam.noiseModel.Diagonal.Sigmas(self.intrinsics_prior_sigmas))
+            noise = _restart_noise(self.intrinsics_covariance, self.intrinsics_prior_sigmas)
             graph.add(gtsam.PriorFactorCal3_S2(KCAL, K, noise))
             values.insert(KCAL, K)
             stamps[KCAL] = t
