@@ -165,6 +165,14 @@ class Backend:
         graph.add(gtsam.RangeFactorWithTransform3D(X(k), key, ray_norm * depth_m, noise, self._camera_centre))
         self.range_factors += 1
 
+    def intrinsics_estimate(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The intrinsics state's (fx, fy, cx, cy) [px] and their σ from its last marginal, or None when not a state."""
+        if not self.intrinsics_state or self.intrinsics_covariance is None:
+            return None
+        K = self.K
+        sigma = np.sqrt(np.clip(np.diag(self.intrinsics_covariance)[[0, 1, 3, 4]], 0.0, None))  # skew left out
+        return np.array([K.fx(), K.fy(), K.px(), K.py()]), sigma
+
     def mount_runaway(self) -> bool:
         """The mount state has left its prior by more than `gate_sigmas` prior σ in rotation (or translation)."""
         if not self.mount_state or not self.estimate.exists(E):

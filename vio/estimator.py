@@ -388,12 +388,8 @@ class Vio:
         if self.backend.mount_state:
             self._T_bc = self.backend.T_body_camera
             if self.backend.mount_covariance_fresh:
-                be = self.backend
-                intrinsics = sigma = None
-                if be.intrinsics_state:
-                    intrinsics = np.array([be.K.fx(), be.K.fy(), be.K.px(), be.K.py()])
-                    sigma = np.sqrt(np.clip(np.diag(be.intrinsics_covariance)[[0, 1, 3, 4]], 0.0, None))
-                self.calibration.record_mount(t, self._T_bc.matrix(), be.mount_covariance, intrinsics, sigma)
+                intrinsics, sigma = self.backend.intrinsics_estimate() or (None, None)
+                self.calibration.record_mount(t, self._T_bc.matrix(), self.backend.mount_covariance, intrinsics, sigma)
         self.stats.time_s["backend"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         self._after_update(k, t, observed)

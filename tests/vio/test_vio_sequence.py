@@ -156,19 +156,11 @@ def test_online_calibration_outputs_byte_identical_without_truth(realistic_short
     assert np.abs(values[:, 0]).max() <= 0.04
 
 
-def _mount_error_deg(T_est: np.ndarray, T_true: np.ndarray) -> float:
-    from scipy.spatial.transform import Rotation
-
-    rel = Rotation.from_matrix(T_est[:3, :3]) * Rotation.from_matrix(T_true[:3, :3]).inv()
-    return float(np.degrees(np.linalg.norm(rel.as_rotvec())))
-
-
 def test_the_mount_in_the_smoother_moves_toward_the_rigs(realistic_short, tmp_path):
     """`mount_in_smoother`: the mount is a state every landmark sees. In 9 s it ends closer to the rig's true
     rotation than the written prior, its σ below the prior's, the run whole, and the CSV written without truth
     (the truth is read here only to score it)."""
-    from scipy.spatial.transform import Rotation
-
+    from skytwin.eval.calibration import calibration_errors
     from skytwin.io.calibration_csv import read_calibration_csv
 
     config = tmp_path / "mount.yaml"
@@ -178,24 +170,12 @@ def test_the_mount_in_the_smoother_moves_toward_the_rigs(realistic_short, tmp_pa
     assert r.returncode == 0, r.stderr
     t, values, sigmas = read_calibration_csv(tmp_path / "m.calibration.csv")
     assert len(t) >= 3 and (np.diff(t) > 0).all()
-    true = TruthReader(realistic_short).calibration()["cam0"]["T_BS"]
-    T_true = np.asarray(true["data"], float).reshape(4, 4)
-    T_prior = np.asarray(_written_mount(realistic_short), float)
-    T_end = np.eye(4)
-    T_end[:3, :3] = Rotation.from_rotvec(values[-1, 1:4]).as_matrix()
-    prior_err, end_err = _mount_error_deg(T_prior, T_true), _mount_error_deg(T_end, T_true)
+    errors = calibration_errors(realistic_short, t, values, sigmas)
+    prior_err, end_err = errors["prior"]["rotation_deg"], errors["final"]["rotation_deg"]
     assert prior_err > 0.8
     assert end_err < 0.75 * prior_err, f"mount {prior_err:.2f}° → {end_err:.2f}°"
     assert np.degrees(sigmas[-1, 1:4]).max() < 0.5  # the prior's σ is 1°
     assert "re-inits 0" in r.stderr + r.stdout
-
-
-def _written_mount(dataset: Path) -> np.ndarray:
-    """cam0's written T_BS (what the VIO takes as its prior)."""
-    import yaml
-
-    data = yaml.safe_load((dataset / "mav0" / "cam0" / "sensor.yaml").read_text())["T_BS"]["data"]
-    return np.asarray(data, float).reshape(4, 4)
 
 
 def test_a_mount_that_leaves_its_gate_is_put_back(realistic_short):
@@ -234,7 +214,9 @@ def test_the_intrinsics_in_the_smoother_are_recorded_with_their_sigma(realistic_
     run = run_dataset(realistic_short, config=config)
     _t, value, sigma = run.calibration.intrinsics
     written = np.asarray(reader.sensor_yaml("cam0")["intrinsics"], float)
-    prior_sigma = np.array([0.01 * written[0], 0.01 * written[1], 4.0, 4.0])
+    c = config.calibration
+    prior_sigma = np.array([c.focal_prior_sigma * written[0], c.focal_prior_sigma * written[1],
+                            c.principal_point_prior_sigma_px, c.principal_point_prior_sigma_px])
     assert (sigma > 0).all() and (sigma < prior_sigma).all()
     assert (np.abs(value - written) < 4 * prior_sigma).all()
     assert run.stats.reinits == 0
