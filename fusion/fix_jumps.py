@@ -71,6 +71,15 @@ class FixJumps:
         deviation = np.abs(shifts - np.median(shifts, axis=0))
         return float(np.mean(MAD_TO_SIGMA * np.median(deviation, axis=0)))
 
+    def undo_tolerance(self, size_m: float) -> float:
+        """How near [m] to zero a shift and the one undoing it must sum, for shifts of up to `size_m`: the same size
+        to `UNDO_FRACTION`, or to 3 σ of the sum of two shifts' noise as the fixes show it (`shift_scatter`: each
+        shift is two medians of noisy fixes), but never more than half the size (a shift half as large is not
+        its undoing)."""
+        scatter = self.shift_scatter()
+        noise = 0.0 if scatter is None else 3.0 * float(np.sqrt(2.0)) * scatter
+        return max(UNDO_FRACTION * size_m, min(noise, 0.5 * size_m))
+
     def level_before(self, t: float) -> np.ndarray | None:
         """The track's level [m] (the median of the `span` fixes) just before `t` [s], or None."""
         ys = [y for _i, ti, y in self.track if ti < t][-self.span:]

@@ -56,9 +56,11 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
     it of their level 30–120 s before (`JUMP_LOOKBACKS_S`, never before the last hold's end). The hold then
     ends on the fixes once `FixJumps.span` of them follow the jump (`position_reset`): the filter's state
     carries the fault it followed, and its innovations would take long to look consistent again;
-  - or a step fault's start: more than `jump_sigma` × the receiver's slow-error σ and no such return. The
-    hold recovers only after a later shift has brought the fixes back to within half the threshold of their
-    level before it: a long hold's covariance grows until the stepped fixes pass the gate.
+  - or a step fault's start: more than `jump_sigma` × a σ (`jump_scale`: on raw fixes by default the shifts'
+    own robust σ as the fixes show it, else the receiver's slow-error σ from its eph) and no such return. The
+    hold recovers only after a later shift has brought the fixes back to their level before it, to half the
+    threshold or to `FixJumps.undo_tolerance` (the noise of two measured shifts): a long hold's covariance
+    grows until the stepped fixes pass the gate.
   A shift that starts inside a hold (`_review_hold_jump`; the hold's alarm had another cause) is the same
   news: no recovery rests on the fixes until its span has measured it, and one larger than the threshold
   with no such return opens a jump as at an alarm, the hold's clock (`max_hold_s`) starting again there.
@@ -682,8 +684,14 @@ class TwinEkf:
         return float(np.linalg.norm(slope))
 
     def _jump_threshold(self) -> float:
-        """`jump_sigma` × the stationary horizontal σ [m] of the receiver's slow error at the last fix's eph."""
-        return self.options.jump_sigma * float(np.mean(self._gps_bias_sigma()[:2]))
+        """The size [m] of a level shift that is a jump: `jump_sigma` × the stationary horizontal σ of the
+        receiver's slow error at the last fix's eph, or × the shifts' own robust σ (`jump_scale`; the eph's
+        while the fixes are too few to measure it)."""
+        o = self.options
+        scatter = self.fix_jumps.shift_scatter() if o.jump_scale == "fixes" else None
+        if scatter is None:
+            return o.jump_sigma * float(np.mean(self._gps_bias_sigma()[:2]))
+        return max(o.jump_min_m, o.jump_sigma * scatter)
 
     def _track_fix(self, t: float, fix_h: np.ndarray) -> int | None:
         """Add this fix to `fix_jumps` (raw fixes with `jump_sigma` only): the fix less the predicted position, less
@@ -707,7 +715,8 @@ class TwinEkf:
             self.open_jump = None
             self.jump_note = "; the onset's shift measured less than a jump over more fixes"
             return
-        undo = self.fix_jumps.undoing(self.open_jump, measured[0], 0.5 * threshold)
+        tolerance = max(0.5 * threshold, self.fix_jumps.undo_tolerance(float(np.linalg.norm(measured[0]))))
+        undo = self.fix_jumps.undoing(self.open_jump, measured[0], tolerance)
         if undo is not None:
             self.open_jump = None
             self.ok_run = min(self.ok_run, index - undo + 1)  # only what passed since the fixes jumped back counts
@@ -772,13 +781,14 @@ class TwinEkf:
                                                     0.5 * self._jump_threshold()) or self.carried_jump
 
     def _undoes_carried(self, index: int, shift: np.ndarray) -> bool:
-        """Whether the shift at fix `index` undoes `carried_jump`: later, the other way, and the same size to 30 %
-        (a slow fault's end and a step of the other sign differ in size; a step's start and end do not)."""
+        """Whether the shift at fix `index` undoes `carried_jump`: later, the other way, and the same size to
+        `FixJumps.undo_tolerance` (a slow fault's end and a step of the other sign differ in size; a step's start
+        and end do not, but each is measured on noisy fixes)."""
         carried = self.carried_jump
         if carried is None or index <= carried[0]:
             return False
         size = max(float(np.linalg.norm(shift)), float(np.linalg.norm(carried[1])))
-        return float(np.linalg.norm(shift + carried[1])) <= CARRIED_UNDO_FRACTION * size
+        return float(np.linalg.norm(shift + carried[1])) <= self.fix_jumps.undo_tolerance(size)
 
     def _review_carried_jump(self) -> None:
         """In a hold: a jump that undoes the one the filter carries (`_note_carried_jump`) is that fault's end."""

@@ -86,12 +86,18 @@ class TwinEkfOptions(StrictModel):
     #: receiver fault drifts at flying speed, so it is the estimate that is running away; None = no such test
     hold_divergence_m_s: float | None = Field(2.0, gt=0.0)
     hold_divergence_window_s: float = Field(5.0, gt=0.0)
-    #: raw fixes: a level shift in the fixes against the filter's dead-reckoned position larger than this × the
-    #: stationary σ of the receiver's slow error (the slow share of its eph), which does not take the fixes
-    #: back to an earlier level, is a step fault's start: its hold recovers only once a later shift has undone
-    #: it. A shift back to an earlier level is a slow fault's end, and its hold ends on the fixes after it
-    #: (`TwinEkf._classify_onset`). None: neither (the ordinary recovery test alone)
+    #: raw fixes: a level shift in the fixes against the filter's dead-reckoned position larger than this ×
+    #: `jump_scale`, which does not take the fixes back to an earlier level, is a step fault's start: its hold
+    #: recovers only once a later shift has undone it. A shift back to an earlier level is a slow fault's end,
+    #: and its hold ends on the fixes after it (`TwinEkf._classify_onset`). None: neither (the ordinary recovery
+    #: test alone)
     jump_sigma: float | None = Field(4.0, gt=0.0)
+    #: the σ that `jump_sigma` multiplies: "eph", the stationary σ of the receiver's slow error (the slow share
+    #: of its eph); "fixes", the robust σ of a level shift as the fixes themselves show it
+    #: (`FixJumps.shift_scatter`: a shift is two medians of a few fixes, so its noise is the receiver's white
+    #: error, not its slow error, which hardly moves over a few seconds), never under `jump_min_m`
+    jump_scale: Literal["eph", "fixes"] = "eph"
+    jump_min_m: float = Field(3.0, gt=0.0)
     # the barometer (`TwinEkf.step(baro=...)`): its ISA altitude is the height's reference between GPS fixes, as
     # PX4 EKF2 uses it by default. Its bias state is zeroed at the first sample (where the filter then stands:
     # on the pad) and walks very slowly: as in PX4, the height reference's own bias is not something the other
@@ -134,9 +140,12 @@ class TwinEkfOptions(StrictModel):
 #: tuning flights (seeds 0–3, offline, `benchmarks/twin_resync.py`) these took the mean ATE from 4.2 to 3.3 m
 #: and the NEES from 39 to 7 over the three that did not lose their VIO (BENCHMARKS.md, "What the twin is
 #: re-synchronised to, on tuning seeds"); 0.2 m²/s did as well there (3.2 m) but followed a synthetic step
-#: twice as far (`tests/fusion/test_twin_ekf.py`).
+#: twice as far (`tests/fusion/test_twin_ekf.py`). A jump is 5 × the shifts' own robust σ (`jump_scale`
+#: "fixes", as the robust pose graph's `step_jump_sigma`): 4 × the eph's slow σ is 10–13 m on a receiver that
+#: reports 2.8–3.3 m, over the paper's 10-m step, and such a step's hold recovered onto the stepped fixes and
+#: never again after the jump back (BENCHMARKS.md, "A step under the eph's threshold").
 MEASUREMENT_PROFILES: dict[str, dict] = {
     "gps_fixes": {"r_floor_m": 0.0, "window": 12, "recover_count": 10, "recover_on_window": True,
                   "fault_q_position_m2_s": 0.05, "max_hold_s": 120.0, "twin_resync": "measurement_filter_height",
-                  "q_attitude_sigma_rad": 0.25, "baro_bias_sigma_m": 1.0},
+                  "q_attitude_sigma_rad": 0.25, "baro_bias_sigma_m": 1.0, "jump_scale": "fixes", "jump_sigma": 5.0},
 }

@@ -390,13 +390,29 @@ def _assert_the_step_ends_at_its_jump_back(ts, err, _fix_err, ekf, why: str) -> 
 
 
 def test_a_step_a_recovery_took_in_ends_with_its_jump_back() -> None:
-    """Seed 2 with a step under the jump threshold (`jump_sigma` 8: 16 m): the step's hold is not told a step's start
-    and recovers onto the stepped fixes at 341 s. The jump it ended on is carried; the jump back at the step's end
-    undoes it and ends that fault within a few fixes, instead of being read as a new step's start (which would
-    wait for an undo that never comes)."""
-    flight = fly_fixes(seed=2, jump_sigma=8.0)
+    """Seed 2 with a step under the jump threshold (`jump_sigma` 8 × the eph's slow σ: 16 m): the step's hold is
+    not told a step's start and recovers onto the stepped fixes at 341 s. The jump it ended on is carried; the jump
+    back at the step's end undoes it and ends that fault within a few fixes, instead of being read as a new step's
+    start (which would wait for an undo that never comes)."""
+    flight = fly_fixes(seed=2, jump_sigma=8.0, jump_scale="eph")
     assert any(r.decision == "recovered" and STEP[0] < r.t < STEP[1] for r in flight[3].records)
     _assert_the_step_ends_at_its_jump_back(*flight, "that a recovery took in")
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_a_step_under_the_eph_threshold_is_told_by_the_fixes_own_scatter(seed: int) -> None:
+    """A receiver with a larger eph (2.8 m): 4 × its slow σ is 10.6 m, over the 10-m step, so with `jump_scale`
+    "eph" the alarm does not call the step's start a jump (seed 0 recovers onto the stepped fixes at 272 s; seed
+    3 takes the jump back at 350 s for a new step's and never recovers). The shift's own robust σ, measured on
+    the fixes, is about 1 m: the jump is told (seed 0: at the step's alarm; seed 3: inside the hold its ramp's
+    end opened, then carried by the hold's end), no hold recovers onto the stepped fixes, and the fixes are used
+    again within 15 s of the jump back."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=seed, eph=2.8)
+    assert ekf.options.jump_scale == "fixes"
+    assert not [r for r in ekf.records if r.decision == "recovered" and STEP[0] < r.t < STEP[1]]
+    back = next(r for r in ekf.records if r.decision in ("recovered", "position_reset") and r.t >= STEP[1])
+    assert back.t - STEP[1] <= 15.0
+    assert err[window(ts, (STEP[1] + 15.0, 400.0))].max() < 3.0
 
 
 def test_a_slow_faults_end_is_not_undone_by_a_larger_step() -> None:
