@@ -63,3 +63,14 @@ def test_the_shift_scatter_is_measured_on_the_fixes_and_a_step_does_not_move_it(
     stepped = _track([0.0] * 140 + [10.0] * 60, sigma=2.0).shift_scatter()
     assert 1.6 < quiet < 2.3 and abs(stepped - quiet) < 0.3
     assert _track([0.0] * 20).shift_scatter() is None  # too few fixes to say
+
+
+def test_the_undo_tolerance_follows_the_shifts_noise_but_never_passes_half_the_jump() -> None:
+    """Two shifts measured on noisy fixes sum to their noise even when the fault's start and end are exactly
+    opposite: the tolerance is 3 σ of that sum where that is more than 30 % of the jump, and at most half of it."""
+    noisy = _track([0.0] * 200, sigma=1.2)
+    scatter = noisy.shift_scatter()
+    assert noisy.undo_tolerance(12.0) == 3.0 * np.sqrt(2.0) * scatter  # 4.5 m: over 30 % of 12 m, under half
+    assert noisy.undo_tolerance(40.0) == 0.3 * 40.0  # a large jump: its size's 30 % is the wider
+    assert _track([0.0] * 200, sigma=3.0).undo_tolerance(8.0) == 4.0  # the noise is wider than half: capped
+    assert FixJumps().undo_tolerance(8.0) == 0.3 * 8.0  # no scatter measured yet
