@@ -823,11 +823,15 @@ class TwinEkf:
         if self._undoes_carried(onset[0], onset[1]):
             carried, self.slow_fault_end, self.carried_jump = self.carried_jump, onset[0], None
             rec.reason += (f"; the fixes jumped {size:.1f} m at {at:.1f} s undoing the jump at "
-                           f"{self.fix_jumps.time_of(carried[0]):.1f} s that a recovery took in: that fault ends here")
+                           f"{self.fix_jumps.time_of(carried[0]):.1f} s that a hold ended on: that fault ends here")
         elif taken is not None and onset[0] > taken[0] and np.linalg.norm(onset[1] + taken[1]) <= min(
                 0.5 * threshold, CARRIED_UNDO_FRACTION * max(size, float(np.linalg.norm(taken[1])))):
-            # the jump a hold took for a slow fault's end is undone: it was a step's start, and this is its end
+            # the jump a hold took for a slow fault's end is undone: it was a step's start, and this is its end.
+            # Or the slow fault's end was one, and this is a new step of the other way and about its size (the
+            # paper's ramp, then its step): the hold ends on the fixes either way, and the jump it ends on is
+            # carried, so that a later jump undoing it ends that fault too
             self.slow_fault_end, self.taken_jump = onset[0], None
+            self.carried_jump = (onset[0], onset[1])
             rec.reason += (f"; the fixes jumped {size:.1f} m at {at:.1f} s undoing the jump at "
                            f"{self.fix_jumps.time_of(taken[0]):.1f} s: that was a step fault, which ends here")
         elif returned is not None:

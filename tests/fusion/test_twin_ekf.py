@@ -396,7 +396,7 @@ def test_a_step_a_recovery_took_in_ends_with_its_jump_back() -> None:
     start (which would wait for an undo that never comes)."""
     flight = fly_fixes(seed=2, jump_sigma=8.0, jump_scale="eph")
     assert any(r.decision == "recovered" and STEP[0] < r.t < STEP[1] for r in flight[3].records)
-    _assert_the_step_ends_at_its_jump_back(*flight, "that a recovery took in")
+    _assert_the_step_ends_at_its_jump_back(*flight, "that a hold ended on")
 
 
 @pytest.mark.parametrize("seed", [0, 3])
@@ -413,6 +413,21 @@ def test_a_step_under_the_eph_threshold_is_told_by_the_fixes_own_scatter(seed: i
     back = next(r for r in ekf.records if r.decision in ("recovered", "position_reset") and r.t >= STEP[1])
     assert back.t - STEP[1] <= 15.0
     assert err[window(ts, (STEP[1] + 15.0, 400.0))].max() < 3.0
+
+
+def test_a_step_read_as_the_undo_of_a_ramps_end_ends_with_its_own_jump_back() -> None:
+    """Seed 14, eph 2.8 m: the ramp's end (7.2 m back, to the fixes' level of 120 s before) is a slow fault's end;
+    the step's start 100 s later, 9.3 m the other way, sums with it to 2.1 m, within two shifts' noise, and is read
+    as its undo (the hold ends on the stepped fixes: the two readings fit the fixes alike). The jump that hold
+    ended on is carried, so the jump back at the step's end ends that fault within a few fixes."""
+    ts, err, fix_err, ekf = fly_fixes(seed=14, eph=2.8)
+    alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and r.t >= STEP[1])
+    assert "that a hold ended on" in alarm.reason
+    reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
+    assert reset.t - STEP[1] <= 6.0
+    # after it the error is the receiver's own (its slow error is 4-5 m there), not the step's
+    fixes_after = np.median([e for t, e in fix_err if t >= STEP[1] + 10.0])
+    assert err[window(ts, (STEP[1] + 10.0, 400.0))].max() < fixes_after + 1.0, fixes_after
 
 
 def test_a_slow_faults_end_is_not_undone_by_a_larger_step() -> None:
