@@ -402,13 +402,12 @@ def test_a_step_a_recovery_took_in_ends_with_its_jump_back() -> None:
 @pytest.mark.parametrize("seed", [0, 3])
 def test_a_step_under_the_eph_threshold_is_told_by_the_fixes_own_scatter(seed: int) -> None:
     """A receiver with a larger eph (2.8 m): 4 × its slow σ is 10.6 m, over the 10-m step, so with `jump_scale`
-    "eph" the alarm does not call the step's start a jump (seed 0 recovers onto the stepped fixes at 272 s; seed
-    3 takes the jump back at 350 s for a new step's and never recovers). The shift's own robust σ, measured on
-    the fixes, is about 1 m: the jump is told (seed 0: at the step's alarm; seed 3: inside the hold its ramp's
-    end opened, then carried by the hold's end), no hold recovers onto the stepped fixes, and the fixes are used
-    again within 15 s of the jump back."""
-    ts, err, _fix_err, ekf = fly_fixes(seed=seed, eph=2.8)
-    assert ekf.options.jump_scale == "fixes"
+    "eph" (the default) the alarm does not call the step's start a jump (seed 0 recovers onto the stepped fixes at
+    272 s; seed 3 takes the jump back at 350 s for a new step's and never recovers). With `jump_scale` "fixes"
+    (5 × the shift's own robust σ, measured on the fixes, about 1 m) the jump is told (seed 0: at the step's
+    alarm; seed 3: inside the hold its ramp's end opened, then carried by the hold's end), no hold recovers onto
+    the stepped fixes, and the fixes are used again within 15 s of the jump back."""
+    ts, err, _fix_err, ekf = fly_fixes(seed=seed, eph=2.8, jump_scale="fixes", jump_sigma=5.0)
     assert not [r for r in ekf.records if r.decision == "recovered" and STEP[0] < r.t < STEP[1]]
     back = next(r for r in ekf.records if r.decision in ("recovered", "position_reset") and r.t >= STEP[1])
     assert back.t - STEP[1] <= 15.0
@@ -416,11 +415,12 @@ def test_a_step_under_the_eph_threshold_is_told_by_the_fixes_own_scatter(seed: i
 
 
 def test_a_step_read_as_the_undo_of_a_ramps_end_ends_with_its_own_jump_back() -> None:
-    """Seed 14, eph 2.8 m: the ramp's end (7.2 m back, to the fixes' level of 120 s before) is a slow fault's end;
-    the step's start 100 s later, 9.3 m the other way, sums with it to 2.1 m, within two shifts' noise, and is read
-    as its undo (the hold ends on the stepped fixes: the two readings fit the fixes alike). The jump that hold
-    ended on is carried, so the jump back at the step's end ends that fault within a few fixes."""
-    ts, err, fix_err, ekf = fly_fixes(seed=14, eph=2.8)
+    """Seed 14, eph 2.8 m, jumps against the fixes' scatter: the ramp's end (7.2 m back, to the fixes' level of
+    120 s before) is a slow fault's end; the step's start 100 s later, 9.3 m the other way, sums with it to 2.1 m,
+    within two shifts' noise, and is read as its undo (the hold ends on the stepped fixes: the two readings fit the
+    fixes alike). The jump that hold ended on is carried, so the jump back at the step's end ends that fault
+    within a few fixes."""
+    ts, err, fix_err, ekf = fly_fixes(seed=14, eph=2.8, jump_scale="fixes", jump_sigma=5.0)
     alarm = next(r for r in ekf.records if r.decision == "drift_alarm" and r.t >= STEP[1])
     assert "that a hold ended on" in alarm.reason
     reset = next(r for r in ekf.records if r.decision == "position_reset" and r.t >= alarm.t)
