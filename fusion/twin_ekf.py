@@ -56,8 +56,8 @@ blocks updated and gated separately: velocity (if the estimate has one), attitud
     it of their level 30–120 s before (`JUMP_LOOKBACKS_S`, never before the last hold's end). The hold then
     ends on the fixes once `FixJumps.span` of them follow the jump (`position_reset`): the filter's state
     carries the fault it followed, and its innovations would take long to look consistent again;
-  - or a step fault's start: more than `jump_sigma` × a σ (`jump_scale`: on raw fixes by default the shifts'
-    own robust σ as the fixes show it, else the receiver's slow-error σ from its eph) and no such return. The
+  - or a step fault's start: more than `jump_sigma` × a σ (`jump_scale`: the receiver's slow-error σ from its
+    eph by default, or the shifts' own robust σ as the fixes show it) and no such return. The
     hold recovers only after a later shift has brought the fixes back to their level before it, to half the
     threshold or to `FixJumps.undo_tolerance` (the noise of two measured shifts): a long hold's covariance
     grows until the stepped fixes pass the gate.
