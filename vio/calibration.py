@@ -101,6 +101,13 @@ def _gyro_at(times: np.ndarray, rates: np.ndarray, t: float) -> np.ndarray:
     return np.array([np.interp(grid, times, rates[:, i]).mean() for i in range(3)])
 
 
+def body_frame_sigma(R_bc: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+    """The per-axis 1-σ, in the body frame, of a 3×3 covariance of a right (camera-side) perturbation ξ of the mount
+    R_bc: the body-frame perturbation is R_bc·ξ."""
+    R = np.asarray(R_bc, float)
+    return np.sqrt(np.clip(np.diag(R @ np.asarray(covariance, float) @ R.T), 0.0, None))
+
+
 def integrate_gyro(times: np.ndarray, rates: np.ndarray, bias: np.ndarray, t0: float, t1: float) -> Rotation:
     """R_b(t0)_b(t1): the bias-corrected gyro, linearly interpolated between samples, integrated with the
     midpoint of each piece."""
@@ -166,9 +173,9 @@ class OnlineCalibration:
         # the tangent is in the camera frame; rotation and translation σ are rotated into the body frame
         R = R_bc.as_matrix()
         self.R = R_bc
-        self.sigma_rot = np.sqrt(np.clip(np.diag(R @ covariance_pose3[:3, :3] @ R.T), 0.0, None))
+        self.sigma_rot = body_frame_sigma(R, covariance_pose3[:3, :3])
         self.t_mount = T[:3, 3].copy()
-        self.sigma_t_mount = np.sqrt(np.clip(np.diag(R @ covariance_pose3[3:, 3:] @ R.T), 0.0, None))
+        self.sigma_t_mount = body_frame_sigma(R, covariance_pose3[3:, 3:])
         estimate = CalibrationEstimate(float(t), self.delta, R, rho, self.sigma_delta, self.sigma_rot,
                                        len(self._pairs), self.t_mount, self.sigma_t_mount)
         self.history.append(estimate)
@@ -376,9 +383,7 @@ class OnlineCalibration:
         R_bc = Rotation.from_matrix(R_bc)
         rho = (R_bc * self.R_prior.inv()).as_rotvec()
         if rot_on:
-            cov_right = np.asarray(marginals.marginalCovariance(C(0)))
-            A = R_bc.as_matrix()  # a right (camera-side) perturbation ξ is a body-frame one R·ξ
-            sigma_rot = np.sqrt(np.clip(np.diag(A @ cov_right @ A.T), 0.0, None))
+            sigma_rot = body_frame_sigma(R_bc.as_matrix(), marginals.marginalCovariance(C(0)))
         else:
             sigma_rot = self.sigma_rot if o.mount_in_smoother else np.full(3, np.radians(o.rotation_prior_sigma_deg))
         sigma_delta = float(np.sqrt(max(marginals.marginalCovariance(D(0))[0, 0], 0.0))) if delta_on \
