@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from skytwin.eval.evaluate import MethodResult
+from skytwin.eval.figure_png import save_figure
 
 
 def _shade(ax, windows) -> None:
@@ -40,10 +41,7 @@ def plot_results(results: list[MethodResult], windows: list[tuple[float, float]]
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    path = out / "error_over_time.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, out / "error_over_time.png", dpi=110))
     for r in results:
         in_gauge = r.aligned and r.covariance_error is not None
         error = r.covariance_error if r.covariance_error is not None else r.error
@@ -67,8 +65,5 @@ def plot_results(results: list[MethodResult], windows: list[tuple[float, float]]
         axes[0].set_title(f"{r.name}: error against its covariance")
         axes[-1].set_xlabel("t [s]")
         fig.tight_layout()
-        path = out / f"{r.name}_sigma.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, out / f"{r.name}_sigma.png", dpi=110))
     return written

@@ -46,10 +46,10 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
+    from skytwin.eval.figure_png import save_figure
+
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    _plt().close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def _windows(metrics: dict) -> list[tuple[float, float]]:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 import math
 from pathlib import Path
@@ -43,10 +42,11 @@ def _ci(ci: list) -> str:
 def _figure_png(fig) -> str:
     import matplotlib.pyplot as plt
 
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    from skytwin.eval.figure_png import figure_png
+
+    data = figure_png(fig, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    return base64.b64encode(buffer.getvalue()).decode("ascii")
+    return base64.b64encode(data).decode("ascii")
 
 
 def ate_bar_chart(aggregates: dict) -> str | None:
