@@ -4,7 +4,8 @@ Reads the finished cells of a `skytwin study` folder (a partial one too: cells s
 closed-loop flight per seed, and per scenario label gives, over the seeds:
 
 - the twin EKF against the graphs, per seed paired ratios of `fault_windows.max_m` (inside the fault windows) and
-  `outside_faults_rmse_m`, and of `after_faults_rmse_m` (30–60 s after each window);
+  `outside_faults_rmse_m`, and of `after_faults_rmse_m` (30–60 s after each window); on a scenario with camera
+  faults, of `camera_fault_windows` (max and RMSE inside the camera's fault windows);
 - the fault lifecycle: how long after each window the fixes are used again (`lifecycle.accepted_after_max_s`),
   the longest hold, the alarms per flight, flights that never used the fixes again;
 - consistency: mean position NEES (3 dof) per method;
@@ -80,6 +81,10 @@ def per_seed(metrics: dict, run: Path | None = None) -> dict[str, float | None]:
         "twin/gps_vo_imu outside (RMSE)": _ratio(twin.get("outside_faults_rmse_m"), graph.get("outside_faults_rmse_m")),
         "twin/gps_vo_imu 30-60 s after (RMSE)": _ratio(twin.get("after_faults_rmse_m"),
                                                        graph.get("after_faults_rmse_m")),
+        "twin/gps_vo_imu in camera-fault windows (max)": _ratio(_get(twin, "camera_fault_windows", "max_m"),
+                                                                _get(graph, "camera_fault_windows", "max_m")),
+        "twin/gps_vo_imu in camera-fault windows (RMSE)": _ratio(_get(twin, "camera_fault_windows", "rmse_m"),
+                                                                 _get(graph, "camera_fault_windows", "rmse_m")),
         "fixes used again after a window, worst [s]": _get(twin, "lifecycle", "accepted_after_max_s"),
         "windows never recovered": _get(twin, "lifecycle", "never_accepted"),
         "longest hold [s]": _get(twin, "lifecycle", "hold_s_max"),
@@ -107,6 +112,7 @@ TARGETS: dict[str, tuple] = {
     "twin/gps_vo_imu inside (max)": (1.0, "≤"),
     "twin/gps_vo_imu outside (RMSE)": (1.05, "≤"),
     "twin/gps_vo_imu 30-60 s after (RMSE)": (1.2, "≤"),
+    "twin/gps_vo_imu in camera-fault windows (max)": (0.5, "≤"),
     "fixes used again after a window, worst [s]": (15.0, "≤"),
     "windows never recovered": (0.0, "≤"),
     "NEES gps_vo_imu_twin": ((1.5, 6.0), "in"),

@@ -6,6 +6,8 @@ import argparse
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    from skytwin.core.config import shipped_names
+
     parser = subparsers.add_parser(
         "study", help="Monte Carlo study: `skytwin run` over scenarios × seeds, with confidence intervals",
         description="Run one `skytwin run` per scenario × seed of a study spec (local processes or Ray), each in "
@@ -14,8 +16,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "bootstrap CI and a Wilcoxon p) into OUT/study.json, study.md and study.html. Resumable: a rerun "
         "never reruns a finished cell; failed cells are retried, then reported (exit code 1).",
     )
-    parser.add_argument("spec", metavar="SPEC", help="study spec YAML, or a shipped spec name (smoke, paper-quick, "
-                        "paper, lifecycle, mismatch)")
+    parser.add_argument("spec", metavar="SPEC", help="study spec YAML, or a shipped spec name "
+                        f"({', '.join(shipped_names('studies'))})")
     parser.add_argument("--out", required=True, metavar="DIR", help="study folder (created, or resumed)")
     parser.add_argument("--executor", choices=("local", "ray"), default="local",
                         help="local processes (default) or Ray tasks")

@@ -22,12 +22,13 @@ def _plan(path: Path):
 
 
 def test_shipped_specs_plan() -> None:
-    assert {"smoke", "paper-quick", "paper", "mismatch", "ground-range"} <= set(study_spec_names())
+    assert {"smoke", "paper-quick", "paper", "mismatch", "ground-range", "camera-faults"} <= set(study_spec_names())
     counts = {}
-    for name in ("smoke", "paper-quick", "paper", "mismatch", "ground-range"):
+    for name in ("smoke", "paper-quick", "paper", "mismatch", "ground-range", "camera-faults"):
         spec, base, _ = load_study_spec(name)
         counts[name] = len(plan_cells(spec, base))
-    assert counts == {"smoke": 2, "paper-quick": 10, "paper": 20, "mismatch": 21, "ground-range": 10}
+    assert counts == {"smoke": 2, "paper-quick": 10, "paper": 20, "mismatch": 21, "ground-range": 10,
+                      "camera-faults": 10}
     mismatch = {c.label: c.scenario["gps"] for c in plan_cells(*load_study_spec("mismatch")[:2])}
     assert mismatch["tau10"]["bias_tau_s"] == 10 and mismatch["sigma-x2"]["reported_sigma_scale"] == 0.5
     smoke = plan_cells(*load_study_spec("smoke")[:2])

@@ -32,6 +32,17 @@ def test_per_seed_ratios_and_missing_values() -> None:
     assert row["prediction 1.0 s: twin/setpoint"] == pytest.approx(0.8)
     assert row["prediction 3.0 s: twin/setpoint"] is None  # not scored: no verdict from it
     assert row["NEES vo_imu"] is None
+    assert row["twin/gps_vo_imu in camera-fault windows (max)"] is None  # no camera faults in this flight
+
+
+def test_the_camera_fault_windows_are_scored_as_a_paired_ratio() -> None:
+    metrics = _metrics(2.0, 10.0)
+    metrics["methods"]["gps_vo_imu_twin"]["camera_fault_windows"] = {"max_m": 1.5, "rmse_m": 1.0}
+    metrics["methods"]["gps_vo_imu"]["camera_fault_windows"] = {"max_m": 3.0, "rmse_m": 2.5}
+    row = study_targets.per_seed(metrics)
+    assert row["twin/gps_vo_imu in camera-fault windows (max)"] == pytest.approx(0.5)
+    assert row["twin/gps_vo_imu in camera-fault windows (RMSE)"] == pytest.approx(0.4)
+    assert study_targets.TARGETS["twin/gps_vo_imu in camera-fault windows (max)"] == (0.5, "≤")
 
 
 def test_a_target_is_met_only_when_the_whole_ci_is_inside_it(tmp_path: Path) -> None:
