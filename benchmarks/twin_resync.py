@@ -21,7 +21,13 @@ Scored with skytwin's own evaluation against the run's truth, with each step's v
 failure share. The vehicle flew on the flight's own EKF, so this is the filter on the same inputs, not the
 closed loop with the change.
 
-    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...]
+And the twin's own step increments, which are what the EKF propagates with: over each step with a fresh twin
+prediction after the first 5 s, the RMS [m/s] of the twin's velocity increment v_twin(t₁) − v_base against the
+true velocity change over the same interval, beside the RMS of that true change (what a constant-velocity model
+errs by), and the median rotation increment [°] against the true one. `--flown` prints these for the increments
+the flight itself recorded (no replay).
+
+    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...] [--flown]
 """
 
 from __future__ import annotations
@@ -51,6 +57,42 @@ ROWS = ("measurement", "filter", "filter+", "height", "height+")
 GATE3 = 16.27  # χ²₃ at 0.999, the EKF's velocity gate
 
 
+def increment_skill(steps: list[tuple], run: Path, after_s: float = 5.0) -> dict[str, float]:
+    """The twin's step increments against the truth (module docstring), over `steps` as a `TwinEkf` records them
+    ((z, (prediction, base) or TwinStep, t, velocity_body, baro) per step)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    truth = np.loadtxt(run / "dataset" / "mav0" / "state_groundtruth_estimate0" / "data.csv", delimiter=",",
+                       ndmin=2)
+    t_truth = truth[:, 0] * 1e-9
+    attitude = Slerp(t_truth, Rotation.from_quat(truth[:, [5, 6, 7, 4]]))
+
+    def velocity(t: float) -> np.ndarray:
+        return np.array([np.interp(t, t_truth, truth[:, 8 + k]) for k in range(3)])
+
+    def rotation(q: np.ndarray) -> Rotation:
+        return Rotation.from_quat([q[1], q[2], q[3], q[0]])
+
+    errors, changes, turns, true_turns = [], [], [], []
+    for _z, twin, _t, _vb, _baro in steps:
+        prediction, base = (twin.prediction, twin.base) if hasattr(twin, "prediction") else (twin or (None, None))
+        if base is None or prediction is None or base.velocity_world is None or prediction.velocity_world is None:
+            continue
+        if base.t < after_s or not 0.0 < prediction.t - base.t <= 0.5 or prediction.t > t_truth[-1]:
+            continue
+        change = velocity(prediction.t) - velocity(base.t)
+        errors.append(np.asarray(prediction.velocity_world) - np.asarray(base.velocity_world) - change)
+        changes.append(change)
+        turns.append((rotation(base.quat_wxyz).inv() * rotation(prediction.quat_wxyz)).magnitude())
+        true_turns.append((attitude([base.t])[0].inv() * attitude([prediction.t])[0]).magnitude())
+    if not errors:
+        return {"dv_error_m_s": float("nan"), "dv_true_m_s": float("nan"), "turn_deg": float("nan"),
+                "true_turn_deg": float("nan")}
+    return {"dv_error_m_s": float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))),
+            "dv_true_m_s": float(np.sqrt(np.mean(np.sum(np.square(changes), axis=1)))),
+            "turn_deg": float(np.degrees(np.median(turns))), "true_turn_deg": float(np.degrees(np.median(true_turns)))}
+
+
 def graph_estimates(run: Path):
     """The robust graph's estimate at any t [s] from its trajectory file (last pose ≤ t, carried)."""
     poses = read_estimates(str(run / "trajectories" / "gps_vo_imu.txt"))
@@ -76,7 +118,7 @@ def replay(run: Path, options: TwinEkfOptions) -> tuple[list[PoseEstimate], list
     marks = [PoseEstimate(s[0].t if s[0] is not None else s[2], np.zeros(3), np.array([1.0, 0, 0, 0]))
              for s in steps]
     twin = MujocoTwinPredictor()
-    loop = TwinLoop({"twin": twin}, TwinEkf(options))
+    loop = TwinLoop({"twin": twin}, TwinEkf(options, record_inputs=True))
     outputs, k = [], 0
     for item in merge_streams(reader.imu(), reader.setpoints(), marks):
         if isinstance(item, ImuSample):
@@ -91,10 +133,10 @@ def replay(run: Path, options: TwinEkfOptions) -> tuple[list[PoseEstimate], list
                 outputs.append(loop.step(sent, measured=measured, velocity_body=velocity_body, baro=baro).output)
         else:
             twin.update_setpoint(item)
-    return outputs, loop.ekf.records
+    return outputs, loop.ekf.records, loop.ekf.inputs
 
 
-def score(run: Path, outputs, records) -> dict:
+def score(run: Path, outputs, records, inputs) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "gps_vo_imu_twin.txt"
         write_tum_estimates(path, outputs)
@@ -108,7 +150,12 @@ def score(run: Path, outputs, records) -> dict:
     nis = np.array([r.nis_velocity for r in records if r.t > 5.0])
     nis = nis[np.isfinite(nis)]
     metrics["velocity_gate_failures"] = float(np.mean(nis > GATE3)) if nis.size else float("nan")
+    metrics["increments"] = increment_skill(inputs, run)
     return metrics
+
+
+def _increments(m: dict) -> str:
+    return (f"{m['dv_error_m_s']:.3f} / {m['dv_true_m_s']:.3f} | {m['turn_deg']:.1f}° / {m['true_turn_deg']:.1f}°")
 
 
 def main() -> int:
@@ -117,6 +164,8 @@ def main() -> int:
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                         help="the `filter+` overrides (default: q_attitude_sigma_rad=0.25, baro_bias_sigma_m=1.0)")
     parser.add_argument("--modes", default=",".join(ROWS), help=f"rows to run (default: {','.join(ROWS)})")
+    parser.add_argument("--flown", action="store_true", help="only the twin's increments as the flights recorded "
+                        "them (no replay)")
     args = parser.parse_args()
     import yaml
 
@@ -126,9 +175,17 @@ def main() -> int:
     if not runs:
         print(f"{args.path}: no run with trajectories/gps_vo_imu_twin.inputs.npz", file=sys.stderr)
         return 2
+    if args.flown:
+        print("| flight | twin Δv error / true Δv per step [m/s] | twin / true rotation per step (median) |")
+        print("|---|---|---|")
+        for run in runs:
+            steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
+            name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
+            print(f"| {name} | {_increments(increment_skill(steps, run))} |", flush=True)
+        return 0
     print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) | height NEES "
-          "| velocity gate failures |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| velocity gate failures | twin Δv error / true Δv [m/s] | twin / true rotation |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for run in runs:
         _steps, recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
         name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
@@ -137,7 +194,7 @@ def main() -> int:
             m = score(run, *replay(run, TwinEkfOptions.model_validate({**recorded, **extra})))
             print(f"| {name} | {label} | {m['ate_m']:.2f} | {m['outside_faults_rmse_m']:.2f} | "
                   f"{m['fault_windows']['max_m']:.2f} | {m['nees_mean']:.1f} | {m['height_nees']:.1f} | "
-                  f"{m['velocity_gate_failures']:.2f} |",
+                  f"{m['velocity_gate_failures']:.2f} | {_increments(m['increments'])} |",
                   flush=True)
     return 0
 
