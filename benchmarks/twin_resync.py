@@ -25,9 +25,11 @@ And the twin's own step increments, which are what the EKF propagates with: over
 prediction after the first 5 s, the RMS [m/s] of the twin's velocity increment v_twin(t₁) − v_base against the
 true velocity change over the same interval, beside the RMS of that true change (what a constant-velocity model
 errs by), and the median rotation increment [°] against the true one. `--flown` prints these for the increments
-the flight itself recorded (no replay).
+the flight itself recorded (no replay). `--truth` re-synchronises the twin to the TRUE state every 0.1 s instead
+(a `hard` re-sync: the state is taken as it is) and scores the same increments: what the twin's own re-sync and
+controller do when the state it is handed is exact (a diagnostic of the twin, never an estimator's input).
 
-    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...] [--flown]
+    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...] [--flown | --truth]
 """
 
 from __future__ import annotations
@@ -91,6 +93,36 @@ def increment_skill(steps: list[tuple], run: Path, after_s: float = 5.0) -> dict
     return {"dv_error_m_s": float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))),
             "dv_true_m_s": float(np.sqrt(np.mean(np.sum(np.square(changes), axis=1)))),
             "turn_deg": float(np.degrees(np.median(turns))), "true_turn_deg": float(np.degrees(np.median(true_turns)))}
+
+
+def truth_resync(run: Path, resync_mode: str = "hard", every_s: float = 0.1) -> list[tuple]:
+    """The twin over the run's recorded IMU and setpoints, re-synchronised every `every_s` to the dataset's true
+    state (`resync_mode`: "hard" takes it as it is; "kalman" may decline it): per interval
+    (None, (prediction, base), None, None, ()), the step shape `increment_skill` reads."""
+    from skytwin.twin.predictor import TwinPredictorOptions
+
+    truth = np.loadtxt(run / "dataset" / "mav0" / "state_groundtruth_estimate0" / "data.csv", delimiter=",",
+                       ndmin=2)
+    t_truth = truth[:, 0] * 1e-9
+    reader = EurocReader(run / "dataset")
+    twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode=resync_mode))
+    marks = [PoseEstimate(float(t), np.zeros(3), np.array([1.0, 0, 0, 0]))
+             for t in np.arange(every_s, t_truth[-1] - every_s, every_s)]
+    steps, base = [], None
+    for item in merge_streams(reader.imu(), reader.setpoints(), marks):
+        if isinstance(item, ImuSample):
+            twin.update_imu(item)
+        elif isinstance(item, PoseEstimate):
+            prediction = twin.predict(item.t)
+            if base is not None and prediction is not None:
+                steps.append((None, (prediction, base), None, None, ()))
+            row = truth[min(int(np.searchsorted(t_truth, item.t)), len(truth) - 1)]
+            twin.update_estimate(PoseEstimate(item.t, row[1:4], row[4:8], np.eye(6) * 1e-4, row[8:11], status="ok"))
+            b = twin.base
+            base = PoseEstimate(b.t, b.position_world, b.quat_wxyz, np.eye(6), b.velocity_world)
+        else:
+            twin.update_setpoint(item)
+    return steps
 
 
 def graph_estimates(run: Path):
@@ -166,6 +198,8 @@ def main() -> int:
     parser.add_argument("--modes", default=",".join(ROWS), help=f"rows to run (default: {','.join(ROWS)})")
     parser.add_argument("--flown", action="store_true", help="only the twin's increments as the flights recorded "
                         "them (no replay)")
+    parser.add_argument("--truth", action="store_true", help="only the twin's increments when it is re-synchronised "
+                        "to the true state every 0.1 s")
     args = parser.parse_args()
     import yaml
 
@@ -175,13 +209,18 @@ def main() -> int:
     if not runs:
         print(f"{args.path}: no run with trajectories/gps_vo_imu_twin.inputs.npz", file=sys.stderr)
         return 2
-    if args.flown:
-        print("| flight | twin Δv error / true Δv per step [m/s] | twin / true rotation per step (median) |")
-        print("|---|---|---|")
+    if args.flown or args.truth:
+        print("| flight | twin re-synchronised to | twin Δv error / true Δv per step [m/s] | twin / true rotation per "
+              "step (median) |")
+        print("|---|---|---|---|")
         for run in runs:
-            steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
             name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
-            print(f"| {name} | {_increments(increment_skill(steps, run))} |", flush=True)
+            if args.flown:
+                steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
+                print(f"| {name} | as flown | {_increments(increment_skill(steps, run))} |", flush=True)
+                continue
+            skill = increment_skill(truth_resync(run, "hard"), run)
+            print(f"| {name} | the truth | {_increments(skill)} |", flush=True)
         return 0
     print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) | height NEES "
           "| velocity gate failures | twin Δv error / true Δv [m/s] | twin / true rotation |")
