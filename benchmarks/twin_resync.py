@@ -59,14 +59,19 @@ ROWS = ("measurement", "filter", "filter+", "height", "height+")
 GATE3 = 16.27  # χ²₃ at 0.999, the EKF's velocity gate
 
 
+def _truth_table(run: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The run's `state_groundtruth_estimate0` rows (EuRoC columns) and their times [s]."""
+    truth = np.loadtxt(run / "dataset" / "mav0" / "state_groundtruth_estimate0" / "data.csv", delimiter=",",
+                       ndmin=2)
+    return truth, truth[:, 0] * 1e-9
+
+
 def increment_skill(steps: list[tuple], run: Path, after_s: float = 5.0) -> dict[str, float]:
     """The twin's step increments against the truth (module docstring), over `steps` as a `TwinEkf` records them
     ((z, (prediction, base) or TwinStep, t, velocity_body, baro) per step)."""
     from scipy.spatial.transform import Rotation, Slerp
 
-    truth = np.loadtxt(run / "dataset" / "mav0" / "state_groundtruth_estimate0" / "data.csv", delimiter=",",
-                       ndmin=2)
-    t_truth = truth[:, 0] * 1e-9
+    truth, t_truth = _truth_table(run)
     attitude = Slerp(t_truth, Rotation.from_quat(truth[:, [5, 6, 7, 4]]))
 
     def velocity(t: float) -> np.ndarray:
@@ -95,17 +100,15 @@ def increment_skill(steps: list[tuple], run: Path, after_s: float = 5.0) -> dict
             "turn_deg": float(np.degrees(np.median(turns))), "true_turn_deg": float(np.degrees(np.median(true_turns)))}
 
 
-def truth_resync(run: Path, resync_mode: str = "hard", every_s: float = 0.1) -> list[tuple]:
-    """The twin over the run's recorded IMU and setpoints, re-synchronised every `every_s` to the dataset's true
-    state (`resync_mode`: "hard" takes it as it is; "kalman" may decline it): per interval
-    (None, (prediction, base), None, None, ()), the step shape `increment_skill` reads."""
+def truth_resync(run: Path, every_s: float = 0.1) -> list[tuple]:
+    """The twin over the run's recorded IMU and setpoints, re-synchronised (hard: the state taken as it is) every
+    `every_s` to the dataset's true state: per interval (None, (prediction, base), None, None, ()), the step shape
+    `increment_skill` reads."""
     from skytwin.twin.predictor import TwinPredictorOptions
 
-    truth = np.loadtxt(run / "dataset" / "mav0" / "state_groundtruth_estimate0" / "data.csv", delimiter=",",
-                       ndmin=2)
-    t_truth = truth[:, 0] * 1e-9
+    truth, t_truth = _truth_table(run)
     reader = EurocReader(run / "dataset")
-    twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode=resync_mode))
+    twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode="hard"))
     marks = [PoseEstimate(float(t), np.zeros(3), np.array([1.0, 0, 0, 0]))
              for t in np.arange(every_s, t_truth[-1] - every_s, every_s)]
     steps, base = [], None
@@ -187,7 +190,7 @@ def score(run: Path, outputs, records, inputs) -> dict:
 
 
 def _increments(m: dict) -> str:
-    return (f"{m['dv_error_m_s']:.3f} / {m['dv_true_m_s']:.3f} | {m['turn_deg']:.1f}° / {m['true_turn_deg']:.1f}°")
+    return f"{m['dv_error_m_s']:.3f} / {m['dv_true_m_s']:.3f} | {m['turn_deg']:.1f}° / {m['true_turn_deg']:.1f}°"
 
 
 def main() -> int:
@@ -219,7 +222,7 @@ def main() -> int:
                 steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
                 print(f"| {name} | as flown | {_increments(increment_skill(steps, run))} |", flush=True)
                 continue
-            skill = increment_skill(truth_resync(run, "hard"), run)
+            skill = increment_skill(truth_resync(run), run)
             print(f"| {name} | the truth | {_increments(skill)} |", flush=True)
         return 0
     print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) | height NEES "
