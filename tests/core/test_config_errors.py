@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import signal
-
 import pytest
 
 from skytwin.app import cli
@@ -40,11 +38,7 @@ def test_a_yaml_syntax_error_is_one_line(tmp_path):
 def test_generate_with_a_latin1_scenario_exits_2(tmp_path, capsys):
     path = tmp_path / "s.yaml"
     path.write_bytes(LATIN1)
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = cli.main(["generate", "--scenario", str(path), "--out", str(tmp_path / "o"), "--no-camera"])
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    rc = cli.main(["generate", "--scenario", str(path), "--out", str(tmp_path / "o"), "--no-camera"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "s.yaml: not UTF-8" in err and len(err.splitlines()) == 1
 

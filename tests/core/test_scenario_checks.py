@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import logging
-import signal
 
 import pytest
 
@@ -12,14 +11,6 @@ from skytwin.app import cli
 from skytwin.core.errors import ConfigError
 from skytwin.core.mission_checks import check_mission, mission_problems
 from skytwin.core.scenario import load_scenario
-
-
-def _main(argv: list[str]) -> int:
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        return cli.main(argv)
-    finally:
-        signal.signal(signal.SIGTERM, handler)
 
 
 def test_an_unknown_twin_ekf_key_is_refused_when_loading(tmp_path):
@@ -37,7 +28,7 @@ def test_an_unknown_twin_ekf_key_is_refused_when_loading(tmp_path):
 def test_generate_refuses_an_unknown_twin_ekf_key(tmp_path, capsys):
     path = tmp_path / "s.yaml"
     path.write_text("name: s\ntwin_ekf:\n  q_bogus_sigma: 1.0\n")
-    rc = _main(["generate", "--scenario", str(path), "--out", str(tmp_path / "o"), "--no-camera", "--duration", "1"])
+    rc = cli.main(["generate", "--scenario", str(path), "--out", str(tmp_path / "o"), "--no-camera", "--duration", "1"])
     assert rc == 2 and "q_bogus_sigma" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
@@ -61,15 +52,15 @@ def test_check_mission_warns_or_refuses(caplog):
 
 
 def test_generate_strict_refuses_a_fault_outside_the_flight(tmp_path, capsys):
-    rc = _main(["generate", "--scenario", "default", "--out", str(tmp_path / "o"), "--no-camera", "--duration", "10",
-                "--strict", "--no-progress"])
+    rc = cli.main(["generate", "--scenario", "default", "--out", str(tmp_path / "o"), "--no-camera", "--duration", "10",
+                   "--strict", "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2 and "gps.faults[0] [15, 45] s lies outside the flight [0, 10] s" in err
     assert not (tmp_path / "o").exists()
 
 
 def test_run_strict_refuses_a_duration_longer_than_the_mission(tmp_path, capsys):
-    rc = _main(["run", "--scenario", "default", "--out", str(tmp_path / "o"), "--duration", "500", "--strict",
-                "--no-progress"])
+    rc = cli.main(["run", "--scenario", "default", "--out", str(tmp_path / "o"), "--duration", "500", "--strict",
+                   "--no-progress"])
     assert rc == 2 and "--duration 500 s is longer than" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()

@@ -4,7 +4,6 @@ moved", and a `--vio` file with shifted times is not a GPS problem."""
 from __future__ import annotations
 
 import shutil
-import signal
 
 import numpy as np
 import pytest
@@ -16,14 +15,6 @@ from skytwin.fusion.overlap import overlap_fraction, require_overlap
 from skytwin.fusion.run import fuse_gps_imu
 from skytwin.io.trajectory import write_tum_estimates
 from skytwin.io.truth import TruthReader
-
-
-def _main(argv: list[str]) -> int:
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        return cli.main(argv)
-    finally:
-        signal.signal(signal.SIGTERM, handler)
 
 
 @pytest.fixture
@@ -69,7 +60,7 @@ def test_a_shuffled_imu_is_refused_naming_the_row(copy):
 
 def test_fuse_vio_with_shifted_times_names_the_vio_file(copy, tmp_path, capsys):
     vio = _vio_like(copy, tmp_path / "vio.txt", shift_s=1000.0)
-    rc = _main(["fuse", "--mode", "gps_vo_imu", "--vio", str(vio), "--out", str(tmp_path / "o.txt"), str(copy)])
+    rc = cli.main(["fuse", "--mode", "gps_vo_imu", "--vio", str(vio), "--out", str(tmp_path / "o.txt"), str(copy)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and f"--vio {vio}" in err and "shifted" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "o.txt").exists()
@@ -80,7 +71,7 @@ def test_fuse_with_a_gps_cut_short_names_the_gps_file(copy, tmp_path, capsys):
     gps = copy / "mav0" / "gps0" / "data.csv"
     lines = gps.read_text().splitlines(keepends=True)
     gps.write_text("".join(lines[:8]))
-    rc = _main(["fuse", "--mode", "gps_vo_imu_naive", "--vio", str(vio), "--out", str(tmp_path / "o.txt"),
-                str(copy)])
+    rc = cli.main(["fuse", "--mode", "gps_vo_imu_naive", "--vio", str(vio), "--out", str(tmp_path / "o.txt"),
+                   str(copy)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "gps0/data.csv: its times" in err and "of the VIO track" in err

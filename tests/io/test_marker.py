@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import stat
 
 import pytest
@@ -18,29 +17,21 @@ from skytwin.io.marker import MARKER_NAME, check_replaceable, has_marker
 from skytwin.io.writer import DatasetMeta, DatasetWriter
 
 
-def _main(argv: list[str]) -> int:
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        return cli.main(argv)
-    finally:
-        signal.signal(signal.SIGTERM, handler)
-
-
 def test_generate_force_keeps_a_foreign_folder_and_replaces_its_own(tmp_path, capsys):
     foreign = tmp_path / "x"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep\n")
     argv = ["generate", "--scenario", "default", "--duration", "2", "--no-camera", "--no-progress", "--force"]
-    assert _main([*argv, "--out", str(foreign)]) == 2
+    assert cli.main([*argv, "--out", str(foreign)]) == 2
     assert (foreign / "notes.txt").read_text() == "keep\n"
     assert "not a skytwin output" in capsys.readouterr().err
 
     own = tmp_path / "own"
-    assert _main([*argv, "--out", str(own)]) == 0
+    assert cli.main([*argv, "--out", str(own)]) == 0
     marker = json.loads((own / MARKER_NAME).read_text())
     assert marker["kind"] == "dataset" and marker["command"].startswith("skytwin generate") and marker["version"]
     (own / "mav0" / "extra.txt").write_text("made by skytwin's folder\n")
-    assert _main([*argv, "--out", str(own)]) == 0  # its own output is replaced
+    assert cli.main([*argv, "--out", str(own)]) == 0  # its own output is replaced
     assert not (own / "mav0" / "extra.txt").exists() and has_marker(own)
 
 

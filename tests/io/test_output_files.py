@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import signal
-
 import pytest
 
 from skytwin.app import cli
@@ -42,11 +40,7 @@ def test_the_cli_refuses_to_replace_an_earlier_output_before_reading_anything(ve
             "fuse": ["fuse", missing, "--mode", "gps_imu", "--out", str(out)],
             "twin-fuse": ["twin-fuse", "--dataset", missing, "--measurement", missing, "--out", str(out)],
             "eval": ["eval", missing, missing, "--out", str(cov)]}[verb]
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = cli.main(argv)
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    rc = cli.main(argv)
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1
     assert "out.cov.csv: already exists; pass --force" in err  # named before the missing dataset is noticed

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import shutil
-import signal
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -190,14 +189,10 @@ def run_case(case: Case, base: Path, work: Path, capsys, caplog) -> None:
     shutil.copytree(base, work)
     target = work / case.target
     must_mention = damage(target, case.mutation, np.random.default_rng(case.seed))
-    handler = signal.getsignal(signal.SIGTERM)
     capsys.readouterr()
     caplog.clear()
-    try:
-        with caplog.at_level(logging.WARNING):
-            rc = cli.main(_argv(case, work))  # an exception here is the "exit 1 / traceback" failure
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    with caplog.at_level(logging.WARNING):
+        rc = cli.main(_argv(case, work))  # an exception here is the "exit 1 / traceback" failure
     err = capsys.readouterr().err
     said = err + "\n".join(r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING)
     assert "Traceback" not in err

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import signal
-
 from twin_link_helpers import make_estimates, write_tum
 
 from skytwin.app import cli
@@ -11,11 +9,7 @@ from skytwin.app import cli
 
 def test_bridge_rate_500_is_one_line_naming_the_flag(tmp_path, capsys):
     traj = write_tum(tmp_path / "t.txt", make_estimates(5))
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = cli.main(["bridge", "--autopilot", "udpout:127.0.0.1:9", "--rate", "500", "--trajectory", str(traj)])
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    rc = cli.main(["bridge", "--autopilot", "udpout:127.0.0.1:9", "--rate", "500", "--trajectory", str(traj)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1
     assert err.startswith("skytwin bridge: error: --rate 500.0: ") and "50" in err

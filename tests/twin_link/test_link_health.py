@@ -4,7 +4,6 @@ and `vehicle --predictions-out` fails after --answer-timeout without an answer."
 from __future__ import annotations
 
 import logging
-import signal
 import time
 
 import pytest
@@ -54,14 +53,10 @@ def test_vehicle_with_predictions_out_fails_when_nobody_answers(tmp_path, capsys
     traj = write_tum(tmp_path / "est.txt", make_estimates(200, dt=0.05))  # a 10 s replay
     key = tmp_path / "k.key"
     key.write_bytes(bytes(range(32)))
-    handler = signal.getsignal(signal.SIGTERM)
     t0 = time.monotonic()
-    try:
-        rc = cli.main(["vehicle", "--connect", f"udpout:127.0.0.1:{free_port()}", "--trajectory", str(traj),
-                       "--predictions-out", str(tmp_path / "pred.txt"), "--answer-timeout", "1", "--key", str(key),
-                       "--no-imu"])
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    rc = cli.main(["vehicle", "--connect", f"udpout:127.0.0.1:{free_port()}", "--trajectory", str(traj),
+                   "--predictions-out", str(tmp_path / "pred.txt"), "--answer-timeout", "1", "--key", str(key),
+                   "--no-imu"])
     assert rc == 2 and time.monotonic() - t0 < 6.0
     err = capsys.readouterr().err.strip()
     assert "no answer from the twin for 1 s (--answer-timeout)" in err and len(err.splitlines()) == 1

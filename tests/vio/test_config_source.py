@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import signal
-
 import pytest
 
 from skytwin.app import cli
@@ -26,12 +24,8 @@ def dataset(tmp_path):
 def test_an_unknown_config_key_names_the_config_file(dataset, tmp_path, capsys):
     config = tmp_path / "vio.yaml"
     config.write_text("frontend:\n  no_such_option: 3\n")
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = cli.main(["vio", str(dataset), "--out", str(tmp_path / "v.txt"), "--config", str(config),
-                       "--no-progress"])
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    rc = cli.main(["vio", str(dataset), "--out", str(tmp_path / "v.txt"), "--config", str(config),
+                   "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and f"--config {config}" in err and "no_such_option" in err
     assert "sensor.yaml" not in err and len(err.splitlines()) == 1
@@ -46,9 +40,5 @@ def test_a_bad_dataset_value_still_names_the_dataset(dataset):
 def test_a_non_mapping_config_is_refused(dataset, tmp_path, capsys):
     config = tmp_path / "vio.yaml"
     config.write_text("- 1\n- 2\n")
-    handler = signal.getsignal(signal.SIGTERM)
-    try:
-        rc = cli.main(["vio", str(dataset), "--out", str(tmp_path / "v.txt"), "--config", str(config)])
-    finally:
-        signal.signal(signal.SIGTERM, handler)
+    rc = cli.main(["vio", str(dataset), "--out", str(tmp_path / "v.txt"), "--config", str(config)])
     assert rc == 2 and "expected a YAML mapping" in capsys.readouterr().err
