@@ -15,7 +15,8 @@ and barometer samples. Only what the twin is sent changes:
 - `height`, `height+`: the graph's estimate at the EKF's own height and vertical velocity
   (`twin_resync: measurement_filter_height`), without and with the overrides.
 
-`--modes` picks the rows (default: all five).
+`--modes` picks the rows (default: all five). `--twin FIELD=VALUE` sets a `TwinPredictorOptions` field of the
+replayed twin (e.g. `trim_to_attitude=false`, the twin before its controller was trimmed to the re-synced tilt).
 
 Scored with skytwin's own evaluation against the run's truth, with each step's velocity NIS (3 dof) gate
 failure share. The vehicle flew on the flight's own EKF, so this is the filter on the same inputs, not the
@@ -29,7 +30,8 @@ the flight itself recorded (no replay). `--truth` re-synchronises the twin to th
 (a `hard` re-sync: the state is taken as it is) and scores the same increments: what the twin's own re-sync and
 controller do when the state it is handed is exact (a diagnostic of the twin, never an estimator's input).
 
-    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...] [--flown | --truth]
+    .venv/bin/python benchmarks/twin_resync.py RUN_OR_STUDY [--set FIELD=VALUE ...] [--twin FIELD=VALUE ...]
+        [--modes ROWS] [--flown | --truth]
 """
 
 from __future__ import annotations
@@ -100,7 +102,7 @@ def increment_skill(steps: list[tuple], run: Path, after_s: float = 5.0) -> dict
             "turn_deg": float(np.degrees(np.median(turns))), "true_turn_deg": float(np.degrees(np.median(true_turns)))}
 
 
-def truth_resync(run: Path, every_s: float = 0.1) -> list[tuple]:
+def truth_resync(run: Path, every_s: float = 0.1, twin_options: dict | None = None) -> list[tuple]:
     """The twin over the run's recorded IMU and setpoints, re-synchronised (hard: the state taken as it is) every
     `every_s` to the dataset's true state: per interval (None, (prediction, base), None, None, ()), the step shape
     `increment_skill` reads."""
@@ -108,7 +110,7 @@ def truth_resync(run: Path, every_s: float = 0.1) -> list[tuple]:
 
     truth, t_truth = _truth_table(run)
     reader = EurocReader(run / "dataset")
-    twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode="hard"))
+    twin = MujocoTwinPredictor(TwinPredictorOptions(**{**(twin_options or {}), "resync_mode": "hard"}))
     marks = [PoseEstimate(float(t), np.zeros(3), np.array([1.0, 0, 0, 0]))
              for t in np.arange(every_s, t_truth[-1] - every_s, every_s)]
     steps, base = [], None
@@ -145,14 +147,16 @@ def graph_estimates(run: Path):
     return at
 
 
-def replay(run: Path, options: TwinEkfOptions) -> tuple[list[PoseEstimate], list]:
+def replay(run: Path, options: TwinEkfOptions, twin_options: dict | None = None) -> tuple[list[PoseEstimate], list]:
     """The twin and the EKF over the run's recorded streams; the EKF's outputs and records."""
     steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
     reader = EurocReader(run / "dataset")
     graph = graph_estimates(run)
     marks = [PoseEstimate(s[0].t if s[0] is not None else s[2], np.zeros(3), np.array([1.0, 0, 0, 0]))
              for s in steps]
-    twin = MujocoTwinPredictor()
+    from skytwin.twin.predictor import TwinPredictorOptions
+
+    twin = MujocoTwinPredictor(TwinPredictorOptions(**(twin_options or {})))
     loop = TwinLoop({"twin": twin}, TwinEkf(options, record_inputs=True))
     outputs, k = [], 0
     for item in merge_streams(reader.imu(), reader.setpoints(), marks):
@@ -198,6 +202,8 @@ def main() -> int:
     parser.add_argument("path", type=Path, help="a `skytwin run` folder or a `skytwin study` folder")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                         help="the `filter+` overrides (default: q_attitude_sigma_rad=0.25, baro_bias_sigma_m=1.0)")
+    parser.add_argument("--twin", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a TwinPredictorOptions field of the replayed twin (e.g. trim_to_attitude=false)")
     parser.add_argument("--modes", default=",".join(ROWS), help=f"rows to run (default: {','.join(ROWS)})")
     parser.add_argument("--flown", action="store_true", help="only the twin's increments as the flights recorded "
                         "them (no replay)")
@@ -207,6 +213,7 @@ def main() -> int:
     import yaml
 
     plus = {k: yaml.safe_load(v) for k, _, v in (o.partition("=") for o in args.overrides)} or DEFAULT_PLUS
+    twin_set = {k: yaml.safe_load(v) for k, _, v in (o.partition("=") for o in args.twin)}
     runs = [args.path] if (args.path / "trajectories").is_dir() else sorted(args.path.glob("cells/*/seed_*/run"))
     runs = [r for r in runs if (r / "trajectories" / "gps_vo_imu_twin.inputs.npz").is_file()]
     if not runs:
@@ -222,7 +229,7 @@ def main() -> int:
                 steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
                 print(f"| {name} | as flown | {_increments(increment_skill(steps, run))} |", flush=True)
                 continue
-            skill = increment_skill(truth_resync(run), run)
+            skill = increment_skill(truth_resync(run, twin_options=twin_set), run)
             print(f"| {name} | the truth | {_increments(skill)} |", flush=True)
         return 0
     print("| flight | twin sent | ATE [m] | RMSE outside [m] | max in windows [m] | NEES (3 dof) | height NEES "
@@ -233,7 +240,7 @@ def main() -> int:
         name = "/".join(run.parts[-3:-1]) if run.name == "run" else run.name
         for label in args.modes.split(","):
             extra = {"twin_resync": MODES[label.rstrip("+")], **(plus if label.endswith("+") else {})}
-            m = score(run, *replay(run, TwinEkfOptions.model_validate({**recorded, **extra})))
+            m = score(run, *replay(run, TwinEkfOptions.model_validate({**recorded, **extra}), twin_set))
             print(f"| {name} | {label} | {m['ate_m']:.2f} | {m['outside_faults_rmse_m']:.2f} | "
                   f"{m['fault_windows']['max_m']:.2f} | {m['nees_mean']:.1f} | {m['height_nees']:.1f} | "
                   f"{m['velocity_gate_failures']:.2f} | {_increments(m['increments'])} |",

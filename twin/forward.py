@@ -5,7 +5,9 @@ From an estimate at t (position, attitude, velocity; world ENU, body FLU) a fres
 the mission's setpoints, fed at `setpoint_rate_hz` as the loop feeds them, to t + max(horizons). Nothing
 after t re-synchronises it: its displacement p_twin(t+h) − p_est(t) uses only what was known at t (the
 estimate and the mission plan, which the setpoint baseline also uses). The controller starts with zero
-integrators and the body rate at zero (the record carries no gyro).
+integrators and the body rate at zero (the record carries no gyro). It is not trimmed to the estimate's tilt
+(`TwinPredictorOptions.trim_to_attitude`): one estimate's tilt holds its transient and its noise as well as the
+vehicle's trim, and an integrator set from it carries them for seconds (measured: worse at 1 and 3 s).
 
 Each run costs ≈ max(horizons) × 800 physics steps, so the caller subsamples the start times.
 """
@@ -33,7 +35,7 @@ def twin_displacements(start: PoseEstimate, setpoint_at: Callable[[float], Setpo
     run to the next (reset at the start, so the result is the same as with a new one)."""
     from skytwin.twin.predictor import MujocoTwinPredictor, TwinPredictorOptions
 
-    o = options or TwinPredictorOptions(rollout=False, use_imu_rate=False)
+    o = options or TwinPredictorOptions(rollout=False, use_imu_rate=False, trim_to_attitude=False)
     twin = MujocoTwinPredictor(o, params=params, sim=sim)
     t0 = float(start.t)
     horizons = np.asarray(horizons_s, dtype=float)

@@ -12,7 +12,8 @@ IMU). Frames: world ENU, body FLU; times on the twin's clock [s].
   only moves forward: a prediction for a time before the twin's clock returns the current state. With
   `rollout` the prediction is made on a copy (the twin stays where it is; for horizons > 0).
 - `update_estimate(e)` re-synchronises the twin (position, velocity, attitude and body rate; the motors
-  and the controller's integrators keep their state) only when the estimate is
+  keep their state, and so do the controller's integrators but for the horizontal velocity integrator, which
+  `trim_to_attitude` sets to the re-synced tilt) only when the estimate is
   *trusted*: its covariance is known (an unknown, NaN covariance is the vehicle's fault flag, as MAVLink
   marks an unusable covariance), its `status` is not a fault status, and its position NIS against the
   twin's own prediction, νᵀ(P_twin + P_est)⁻¹ν with ν = p_est − p_twin, is at most the χ²₃ quantile
@@ -75,6 +76,9 @@ class TwinPredictorOptions(StrictModel):
     twin_velocity_sigma_m_s: float = Field(0.05, gt=0.0)  #: twin velocity error at a re-sync, plus σ_a·√τ
     max_step_s: float = Field(30.0, gt=0.0)  #: a prediction further ahead than this is refused (None)
     airborne_above_m: float = Field(0.3, ge=0.0)  #: first estimate below this height: start on the ground
+    #: at each re-sync while airborne, set the controller's horizontal velocity integrator so the thrust it
+    #: commands points along the re-synced attitude (`CascadeController.trim_to_attitude`)
+    trim_to_attitude: bool = True
 
 
 @dataclass(frozen=True)
@@ -281,6 +285,7 @@ class MujocoTwinPredictor(Predictor):
             d.qvel[3:6] = self.last_gyro
         self._above_ground()
         mujoco.mj_forward(self.sim.model, d)
+        self._trim()
         cov = np.array(e.covariance, dtype=float)
         base = np.zeros((6, 6))
         base[:3, :3] = cov[:3, :3] if np.isfinite(cov[:3, :3]).all() \
@@ -302,10 +307,23 @@ class MujocoTwinPredictor(Predictor):
             d.qvel[3:6] = self.last_gyro
         self._above_ground()
         mujoco.mj_forward(self.sim.model, d)
+        self._trim()
         self.base_cov = base_cov
         self.reset_counter += 1
         self.stats["resyncs"] += 1
         self.base = TwinBase(float(e.t), d.qpos[:3].copy(), d.qvel[:3].copy(), d.qpos[3:7].copy(), self.reset_counter)
+
+    def _trim(self) -> None:
+        """Trim the controller to the re-synced tilt (`trim_to_attitude`), airborne and with a setpoint only: the
+        tilt an estimate carries holds the vehicle's own trim against wind and parameter errors, which the twin
+        (nominal, still air) cannot know, and its cascade would otherwise turn away from it within the step.
+        The tilt is the estimate's, a sensor quantity: nothing of the true wind or parameters goes in."""
+        if not self.options.trim_to_attitude or self.sim.data.qpos[2] < self.options.airborne_above_m:
+            return
+        if not self.setpoints.has_setpoint(self.sim.t):
+            return
+        p_ref, v_ref, a_ref, _yaw = self.setpoints.current(self.sim.t)
+        self.controller.trim_to_attitude(self.sim.control_state(), p_ref, v_ref, a_ref)
 
     def _above_ground(self) -> None:
         """The twin knows its world's ground plane (z = 0): a re-sync never puts it inside the ground, where

@@ -98,6 +98,48 @@ class CascadeController:
         self.last_torque_nm = np.zeros(3)
         self.last_rate_setpoint = np.zeros(3)
 
+    def _velocity_setpoint(self, px: float, py: float, pz: float, prx: float, pry: float, prz: float,
+                           vrx: float, vry: float, vrz: float) -> tuple[float, float, float]:
+        """Stage 1: position P with velocity feed-forward → the limited velocity setpoint [m/s, world ENU]."""
+        o = self.options
+        kx, ky, kz = o.position_p
+        sx, sy = vrx + kx * (prx - px), vry + ky * (pry - py)
+        sz = min(max(vrz + kz * (prz - pz), -o.max_speed_down_m_s), o.max_speed_up_m_s)
+        h = math.hypot(sx, sy)
+        if h > o.max_speed_horizontal_m_s:
+            sx *= o.max_speed_horizontal_m_s / h
+            sy *= o.max_speed_horizontal_m_s / h
+        return sx, sy, sz
+
+    def trim_to_attitude(self, state: ControlState, p_ref, v_ref, a_ref) -> None:
+        """Set the horizontal velocity integrator so that the thrust direction the cascade commands at `state`
+        is `state`'s own body z axis (the vertical integrator is kept; each axis is clamped to its limit).
+
+        Why: a controller handed a state from elsewhere (the twin, re-synchronised to the vehicle's estimate)
+        inherits the vehicle's tilt, which holds whatever the vehicle's integrators built against its wind and
+        its parameter errors. Left with its own integrators, the cascade turns to the tilt it would need itself
+        (in still air, closed on another state) within a step; trimmed, it starts from the tilt it was given.
+        The velocity derivative term is left out (zero by default; after a re-sync it has no history)."""
+        o = self.options
+        px, py, pz = state.position_world.tolist()
+        vx, vy, vz = state.velocity_world.tolist()
+        prx, pry, prz = p_ref
+        vrx, vry, vrz = v_ref
+        arx, ary, arz = a_ref
+        sx, sy, sz = self._velocity_setpoint(px, py, pz, prx, pry, prz, vrx, vry, vrz)
+        drag = self._drag_per_mass * math.sqrt(vrx * vrx + vry * vry + vrz * vrz)
+        kx, ky, kz = o.velocity_p
+        iz = self._vel_int[2]
+        fz = arz + kz * (sz - vz) + iz + drag * vrz + self.g
+        b3x, b3y, b3z = state.R_world_body[:, 2].tolist()
+        if b3z <= 0.0 or fz <= 0.0:  # upside down or commanding a fall: no tilt to match
+            return
+        scale = fz / b3z  # the thrust (per mass) whose vertical part is the cascade's own
+        lim = o.velocity_integral_limit_m_s2
+        ix = scale * b3x - (arx + kx * (sx - vx) + drag * vrx)
+        iy = scale * b3y - (ary + ky * (sy - vy) + drag * vry)
+        self._vel_int = (min(max(ix, -lim), lim), min(max(iy, -lim), lim), iz)
+
     def update(self, state: ControlState, setpoint: Setpoint) -> np.ndarray:
         """Rotor commands for `setpoint` given `state` (ControlState, see skytwin.vehicle.state)."""
         return self.update_raw(
@@ -126,13 +168,7 @@ class CascadeController:
         wx, wy, wz = state.angular_velocity_body.tolist()
 
         # 1. position → velocity setpoint
-        kx, ky, kz = o.position_p
-        sx, sy = vrx + kx * (prx - px), vry + ky * (pry - py)
-        sz = min(max(vrz + kz * (prz - pz), -o.max_speed_down_m_s), o.max_speed_up_m_s)
-        h = math.hypot(sx, sy)
-        if h > o.max_speed_horizontal_m_s:
-            sx *= o.max_speed_horizontal_m_s / h
-            sy *= o.max_speed_horizontal_m_s / h
+        sx, sy, sz = self._velocity_setpoint(px, py, pz, prx, pry, prz, vrx, vry, vrz)
 
         # 2. velocity PID → acceleration (+ feed-forward and nominal drag compensation)
         ex, ey, ez = sx - vx, sy - vy, sz - vz
