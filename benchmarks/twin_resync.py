@@ -16,7 +16,7 @@ and barometer samples. Only what the twin is sent changes:
   (`twin_resync: measurement_filter_height`), without and with the overrides.
 
 `--modes` picks the rows (default: all five). `--twin FIELD=VALUE` sets a `TwinPredictorOptions` field of the
-replayed twin (e.g. `trim_to_attitude=false`, the twin before its controller was trimmed to the re-synced tilt).
+replayed twin (e.g. `trim_to_attitude=true`: its cascade trimmed to the re-synced tilt at each re-sync).
 
 Scored with skytwin's own evaluation against the run's truth, with each step's velocity NIS (3 dof) gate
 failure share. The vehicle flew on the flight's own EKF, so this is the filter on the same inputs, not the
@@ -203,7 +203,7 @@ def main() -> int:
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=VALUE",
                         help="the `filter+` overrides (default: q_attitude_sigma_rad=0.25, baro_bias_sigma_m=1.0)")
     parser.add_argument("--twin", action="append", default=[], metavar="FIELD=VALUE",
-                        help="a TwinPredictorOptions field of the replayed twin (e.g. trim_to_attitude=false)")
+                        help="a TwinPredictorOptions field of the replayed twin (e.g. trim_to_attitude=true)")
     parser.add_argument("--modes", default=",".join(ROWS), help=f"rows to run (default: {','.join(ROWS)})")
     parser.add_argument("--flown", action="store_true", help="only the twin's increments as the flights recorded "
                         "them (no replay)")

@@ -12,8 +12,8 @@ IMU). Frames: world ENU, body FLU; times on the twin's clock [s].
   only moves forward: a prediction for a time before the twin's clock returns the current state. With
   `rollout` the prediction is made on a copy (the twin stays where it is; for horizons > 0).
 - `update_estimate(e)` re-synchronises the twin (position, velocity, attitude and body rate; the motors
-  keep their state, and so do the controller's integrators but for the horizontal velocity integrator, which
-  `trim_to_attitude` sets to the re-synced tilt) only when the estimate is
+  keep their state, and so do the controller's integrators, unless `trim_to_attitude` sets the horizontal
+  velocity integrator to the re-synced tilt) only when the estimate is
   *trusted*: its covariance is known (an unknown, NaN covariance is the vehicle's fault flag, as MAVLink
   marks an unusable covariance), its `status` is not a fault status, and its position NIS against the
   twin's own prediction, νᵀ(P_twin + P_est)⁻¹ν with ν = p_est − p_twin, is at most the χ²₃ quantile
@@ -77,8 +77,10 @@ class TwinPredictorOptions(StrictModel):
     max_step_s: float = Field(30.0, gt=0.0)  #: a prediction further ahead than this is refused (None)
     airborne_above_m: float = Field(0.3, ge=0.0)  #: first estimate below this height: start on the ground
     #: at each re-sync while airborne, set the controller's horizontal velocity integrator so the thrust it
-    #: commands points along the re-synced attitude (`CascadeController.trim_to_attitude`)
-    trim_to_attitude: bool = True
+    #: commands points along the re-synced attitude (`CascadeController.trim_to_attitude`). Halves the error of
+    #: the twin's 0.1-s velocity increments, but the twin EKF on top of it was less accurate on `paper` flights
+    #: (BENCHMARKS.md, "The twin trimmed to the re-synced tilt"), so it is off by default
+    trim_to_attitude: bool = False
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ def test_a_trimmed_twin_keeps_the_tilt_it_was_resynchronised_to():
 
 
 def test_on_the_ground_the_controller_is_not_trimmed():
-    twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode="hard"))
+    twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode="hard", trim_to_attitude=True))
     twin.update_setpoint(Setpoint(0.0, np.array([0.0, 0.0, 0.0]), np.zeros(3), 0.0))
     twin.update_estimate(_estimate(0.0, 3.0, z=0.1))
     assert twin.controller._vel_int == (0.0, 0.0, 0.0)
