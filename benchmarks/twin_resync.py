@@ -147,6 +147,17 @@ def graph_estimates(run: Path):
     return at
 
 
+def recorded_winds(run: Path) -> dict:
+    """The flight's wind estimates (`trajectories/wind.csv`) by their time in tenths of a second."""
+    from skytwin.core.measurements import WindEstimate
+
+    path = run / "trajectories" / "wind.csv"
+    if not path.is_file():
+        return {}
+    rows = np.atleast_2d(np.loadtxt(path, delimiter=",", comments="#"))
+    return {round(r[0] * 1e-8): WindEstimate(r[0] * 1e-9, r[1:4], np.diag(r[4:7])) for r in rows}
+
+
 def replay(run: Path, options: TwinEkfOptions, twin_options: dict | None = None) -> tuple[list[PoseEstimate], list]:
     """The twin and the EKF over the run's recorded streams; the EKF's outputs and records."""
     steps, _recorded = read_ekf_inputs(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
@@ -157,6 +168,7 @@ def replay(run: Path, options: TwinEkfOptions, twin_options: dict | None = None)
     from skytwin.twin.predictor import TwinPredictorOptions
 
     twin = MujocoTwinPredictor(TwinPredictorOptions(**(twin_options or {})))
+    winds = recorded_winds(run)
     loop = TwinLoop({"twin": twin}, TwinEkf(options, record_inputs=True))
     outputs, k = [], 0
     for item in merge_streams(reader.imu(), reader.setpoints(), marks):
@@ -170,6 +182,9 @@ def replay(run: Path, options: TwinEkfOptions, twin_options: dict | None = None)
                 outputs.append(loop.coast(item.t, baro).output)
             else:
                 outputs.append(loop.step(sent, measured=measured, velocity_body=velocity_body, baro=baro).output)
+            wind = winds.get(round(item.t * 10))
+            if wind is not None and abs(item.t - round(item.t)) < 1e-6:  # WIND_COV once a second, as flown
+                twin.update_wind(wind)
         else:
             twin.update_setpoint(item)
     return outputs, loop.ekf.records, loop.ekf.inputs

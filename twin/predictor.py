@@ -45,7 +45,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from skytwin.core.config import StrictModel
-from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint
+from skytwin.core.measurements import ImuSample, PoseEstimate, Setpoint, WindEstimate
 from skytwin.twin_link.predictor import Predictor
 from skytwin.vehicle.trajectory import LiveSetpoints
 
@@ -81,6 +81,9 @@ class TwinPredictorOptions(StrictModel):
     #: the twin's 0.1-s velocity increments, but the twin EKF on top of it was less accurate on `paper` flights
     #: (BENCHMARKS.md, "The twin trimmed to the re-synced tilt"), so it is off by default
     trim_to_attitude: bool = False
+    #: fly in the vehicle's horizontal wind estimate (`update_wind`, WIND_COV over the link; made with the
+    #: nominal drag) instead of still air; the vertical wind stays zero
+    fly_in_wind: bool = False
 
 
 @dataclass(frozen=True)
@@ -96,7 +99,8 @@ class TwinBase:
 
 
 class _StillAir:
-    """The twin's wind: none (it does not know the real wind). Same interface as `WindModel`."""
+    """The twin's wind: none (it does not know the real wind), or the vehicle's estimate of it with `fly_in_wind`.
+    Same interface as `WindModel`."""
 
     def __init__(self, dt: float) -> None:
         self.dt = dt
@@ -181,6 +185,10 @@ class MujocoTwinPredictor(Predictor):
     # -- inputs -------------------------------------------------------------------------------------------
     def update_setpoint(self, setpoint: Setpoint) -> None:
         self.setpoints.add(setpoint)
+
+    def update_wind(self, wind: WindEstimate) -> None:
+        if self.options.fly_in_wind and np.isfinite(wind.wind_world[:2]).all():
+            self.sim.wind.velocity_world = np.array([float(wind.wind_world[0]), float(wind.wind_world[1]), 0.0])
 
     def update_imu(self, imu: ImuSample) -> None:
         self.last_gyro = np.asarray(imu.gyro_rad_s, dtype=float)

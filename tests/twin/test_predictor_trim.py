@@ -48,3 +48,18 @@ def test_on_the_ground_the_controller_is_not_trimmed():
     twin.update_setpoint(Setpoint(0.0, np.array([0.0, 0.0, 0.0]), np.zeros(3), 0.0))
     twin.update_estimate(_estimate(0.0, 3.0, z=0.1))
     assert twin.controller._vel_int == (0.0, 0.0, 0.0)
+
+
+def test_with_fly_in_wind_the_twin_flies_in_the_wind_estimate_it_is_sent():
+    from skytwin.core.measurements import WindEstimate
+
+    def drift(fly_in_wind: bool) -> float:
+        twin = MujocoTwinPredictor(TwinPredictorOptions(resync_mode="hard", fly_in_wind=fly_in_wind))
+        for k in range(0, 101):
+            twin.update_setpoint(Setpoint(k * 0.02, np.array([0.0, 0.0, 3.0]), np.zeros(3), 0.0))
+        twin.update_estimate(_estimate(0.0, 0.0))
+        twin.update_wind(WindEstimate(0.0, np.array([4.0, 0.0, 1.0]), np.eye(3)))
+        return float(twin.predict(1.0).position_world[0])
+
+    assert abs(drift(False)) < 0.01  # still air: the hover holds
+    assert drift(True) > 0.02  # blown downwind (+x) before its integrator catches up
