@@ -417,6 +417,9 @@ class Scenario(StrictModel):
     vio: dict[str, Any] = Field(default_factory=dict)
     pose_graph: dict[str, Any] = Field(default_factory=dict)
     gps_imu: dict[str, Any] = Field(default_factory=dict)
+    #: the twin's `skytwin.twin.predictor.TwinPredictorOptions` fields (e.g. `{trim_to_attitude: true}`), for the
+    #: twin `skytwin run` starts; checked by `skytwin run` before it flies
+    twin: dict[str, Any] = Field(default_factory=dict)
 
     @field_validator("sensor_realism", mode="before")
     @classmethod
@@ -475,10 +478,10 @@ class Scenario(StrictModel):
 
 
 #: the estimator option sections `Scenario` carries for `skytwin run` (besides `twin_ekf`)
-ESTIMATOR_SECTIONS = ("vio", "pose_graph", "gps_imu")
+ESTIMATOR_SECTIONS = ("vio", "pose_graph", "gps_imu", "twin")
 #: what a truth/scenario.yaml without these keys meant when it was written (before they existed)
 _TRUTH_ABSENT: dict[str, Any] = {"calibration": "perfect", "sensor_realism": "off", "camera_faults": [],
-                                 "vio": {}, "pose_graph": {}, "gps_imu": {}}
+                                 "vio": {}, "pose_graph": {}, "gps_imu": {}, "twin": {}}
 #: top-level keys a truth/scenario.yaml may lack (`Scenario.truth_dump` leaves them out at their older values)
 TRUTH_OPTIONAL = tuple(_TRUTH_ABSENT)
 

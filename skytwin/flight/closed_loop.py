@@ -135,6 +135,14 @@ def gps_imu_options(scenario: Scenario):
     return validate(GpsImuOptions, scenario.gps_imu, f"scenario {scenario.name!r}: gps_imu")
 
 
+def twin_options(scenario: Scenario):
+    """The twin's TwinPredictorOptions: its defaults, then the scenario's `twin`."""
+    from skytwin.core.config import validate
+    from skytwin.twin.predictor import TwinPredictorOptions
+
+    return validate(TwinPredictorOptions, scenario.twin, f"scenario {scenario.name!r}: twin")
+
+
 def vio_config(rig):
     """The online VIO's VioConfig: what the rig's written calibration says (the camera mount, the IMU's
     datasheet noise, cam0's time shift and shutter), then the scenario's `vio`, merged one level deep."""
@@ -153,12 +161,13 @@ def vio_config(rig):
 
 
 def check_estimator_options(scenario: Scenario) -> None:
-    """A ConfigError naming the scenario's section and field for any bad estimator option (`twin_ekf`, `vio`,
-    `pose_graph`, `gps_imu`), before anything flies."""
+    """A ConfigError naming the scenario's section and field for any bad estimator option (`twin_ekf`, `twin`,
+    `vio`, `pose_graph`, `gps_imu`), before anything flies."""
     from skytwin.core.config import merge_one_level, validate_merged
     from skytwin.vio.options import VioConfig
 
     twin_ekf_options(scenario, LoopOptions())
+    twin_options(scenario)
     pose_graph_options(scenario)
     gps_imu_options(scenario)
     validate_merged(VioConfig, merge_one_level(VioConfig().model_dump(), scenario.vio), scenario.vio, "VIO defaults",
@@ -202,12 +211,12 @@ class _TwinProcess:
     """The twin: `skytwin twin serve` in its own process over the signed link (a fresh key for this run,
     shared by file in `work`), or in this process (`in_process`, for tests)."""
 
-    def __init__(self, options: LoopOptions, work: Path, origin_altitude_m: float) -> None:
+    def __init__(self, options: LoopOptions, work: Path, origin_altitude_m: float, predictor_options=None) -> None:
         from skytwin.twin.predictor import MujocoTwinPredictor
 
         self.proc, self.key_file = None, None
         if options.twin != "process":
-            self.twin = MujocoTwinPredictor()
+            self.twin = MujocoTwinPredictor(predictor_options)
             return
         from skytwin.twin.process import free_udp_port, start_twin_process
         from skytwin.twin.remote import RemoteTwin
@@ -216,9 +225,15 @@ class _TwinProcess:
         self.key_file = work / "link.key"
         key = create_key_file(self.key_file)
         port = free_udp_port()
-        self.proc = start_twin_process(port, self.key_file, work / "twin.log")
+        options_file = None
+        if predictor_options is not None and predictor_options.model_fields_set:
+            import yaml
+
+            options_file = work / "twin_options.yaml"  # the twin process and this side use the same options
+            options_file.write_text(yaml.safe_dump(predictor_options.model_dump(mode="json")), encoding="utf-8")
+        self.proc = start_twin_process(port, self.key_file, work / "twin.log", twin_options=options_file)
         self.twin = RemoteTwin(f"udpout:127.0.0.1:{port}", key, guard_s=options.link_guard_s,
-                               origin_altitude_m=origin_altitude_m)
+                               options=predictor_options, origin_altitude_m=origin_altitude_m)
 
     def stop(self, link: dict) -> None:
         """Stop the twin process (its final JSON goes into `link`); the key is not an output."""
@@ -248,7 +263,7 @@ class ClosedLoop:
         self.estimator = online_estimator(self.rig)
         self.writer = DatasetWriter(out, self.rig.dataset_meta(), force=False, encode_workers=2,
                                     images=options.images)
-        self.twin_process = _TwinProcess(options, work, float(scenario.origin.altitude))
+        self.twin_process = _TwinProcess(options, work, float(scenario.origin.altitude), twin_options(scenario))
         self.wind = wind_filter(self.rig)
         self.wind_estimates: list = []
         self.pad_height_m = takeoff_height_m()

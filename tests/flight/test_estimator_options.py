@@ -1,4 +1,4 @@
-"""A scenario's estimator sections (`vio`, `pose_graph`, `gps_imu`): checked before anything flies, merged
+"""A scenario's estimator sections (`vio`, `pose_graph`, `gps_imu`, `twin`): checked before anything flies, merged
 over the closed loop's own settings, and carried in truth/scenario.yaml only when set."""
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ def _scenario(**sections) -> Scenario:
     ({"pose_graph": {"no_such_option": 1}}, ("pose_graph", "no_such_option")),
     ({"gps_imu": {"gps_bias_tau_s": "soon"}}, ("gps_imu", "gps_bias_tau_s", "soon")),
     ({"vio": {"calibration": {"time_offset": "maybe"}}}, ("vio", "calibration", "time_offset", "maybe")),
+    ({"twin": {"trim_to_attitude": "sometimes"}}, ("twin", "trim_to_attitude", "sometimes")),
 ])
 def test_a_bad_estimator_option_names_its_section_field_and_value(sections, names):
     with pytest.raises(ConfigError) as error:
@@ -73,3 +74,22 @@ def test_run_refuses_a_bad_section_before_flying(tmp_path):
     assert "Traceback" not in result.stderr
     assert "pose_graph" in result.stderr and "gps_bias_tau_s" in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_twin_section_reaches_the_twin_process_and_the_vehicle_side(tmp_path):
+    from skytwin.flight.closed_loop import LoopOptions, _TwinProcess, twin_options
+
+    scenario = _scenario(twin={"trim_to_attitude": True})
+    assert twin_options(scenario).trim_to_attitude and not twin_options(_scenario()).trim_to_attitude
+    holder = _TwinProcess(LoopOptions(), tmp_path, 100.0, twin_options(scenario))
+    try:
+        assert holder.twin.options.trim_to_attitude  # the vehicle side reproduces the twin's re-syncs with them
+        written = yaml.safe_load((tmp_path / "twin_options.yaml").read_text())
+        assert written["trim_to_attitude"] is True and "--twin-options" in holder.proc.args
+    finally:
+        holder.stop({})
+    plain = _TwinProcess(LoopOptions(), tmp_path / "plain", 100.0, twin_options(_scenario()))
+    try:
+        assert "--twin-options" not in plain.proc.args  # defaults: the process is started as before
+    finally:
+        plain.stop({})
