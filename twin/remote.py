@@ -23,7 +23,8 @@ class RemoteTwin(Predictor):
     `TwinPredictorOptions` (`--twin-options`).
 
     `update_wind` passes the vehicle's wind estimate on as WIND_COV, at the height of the last estimate sent
-    above `origin_altitude_m` [m] (the ENU origin's altitude); the twin shows it and does not fly in it.
+    above `origin_altitude_m` [m] (the ENU origin's altitude); the twin shows it, and flies
+    in it only with `fly_in_wind` (off by default).
     """
 
     predicts_unprompted = False

@@ -51,8 +51,9 @@ class Predictor(ABC):
         """The vehicle's IMU (from HIGHRES_IMU); ignored by default."""
 
     def update_wind(self, wind: WindEstimate) -> None:  # noqa: B027 - optional input
-        """The vehicle's wind estimate (WIND_COV); ignored by default: a twin flies in still air, it only passes
-        the estimate on when it is over a link (`skytwin.twin.remote.RemoteTwin`)."""
+        """The vehicle's wind estimate (WIND_COV); ignored by default: a twin flies in still air (the MuJoCo twin
+        flies in it only with `fly_in_wind`), and only passes it on when it is over a link
+        (`skytwin.twin.remote.RemoteTwin`)."""
 
 
 class ConstantVelocityPredictor(Predictor):
