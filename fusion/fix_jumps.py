@@ -50,10 +50,11 @@ class FixJumps:
     def _values(self, first: int, last: int) -> list[np.ndarray]:
         return [y for i, _t, y in self.track if first <= i < last]
 
-    def shift(self, index: int) -> tuple[np.ndarray, int] | None:
-        """The level shift [m] at fix `index` (its first fix after the change) and how many fixes after it went
-        into it; None without a fix on both sides."""
-        before, after = self._values(index - self.span, index), self._values(index, index + self.span)
+    def shift(self, index: int, span: int | None = None) -> tuple[np.ndarray, int] | None:
+        """The level shift [m] at fix `index` (its first fix after the change), over `span` fixes each side
+        (default `self.span`), and how many fixes after it went into it; None without a fix on both sides."""
+        span = self.span if span is None else span
+        before, after = self._values(index - span, index), self._values(index, index + span)
         if not before or not after:
             return None
         return np.median(after, axis=0) - np.median(before, axis=0), len(after)
@@ -71,14 +72,20 @@ class FixJumps:
         deviation = np.abs(shifts - np.median(shifts, axis=0))
         return float(np.mean(MAD_TO_SIGMA * np.median(deviation, axis=0)))
 
-    def undo_tolerance(self, size_m: float) -> float:
+    def undo_tolerance(self, size_m: float, span: int | None = None) -> float:
         """How near [m] to zero a shift and the one undoing it must sum, for shifts of up to `size_m`: the same size
         to `UNDO_FRACTION`, or to 3 σ of the sum of two shifts' noise as the fixes show it (`shift_scatter`: each
         shift is two medians of noisy fixes), but never more than half the size (a shift half as large is not
-        its undoing)."""
+        its undoing). Shifts measured over `span` fixes each side (default `self.span`) have that noise scaled by
+        √(self.span / span): a median of more white fixes."""
         scatter = self.shift_scatter()
-        noise = 0.0 if scatter is None else 3.0 * float(np.sqrt(2.0)) * scatter
+        span = self.span if span is None else span
+        noise = 0.0 if scatter is None else 3.0 * float(np.sqrt(2.0 * self.span / span)) * scatter
         return max(UNDO_FRACTION * size_m, min(noise, 0.5 * size_m))
+
+    def fixes_since(self, index: int) -> int:
+        """How many fixes the track holds from `index` on (that one included)."""
+        return sum(1 for i, _t, _y in self.track if i >= index)
 
     def level_before(self, t: float) -> np.ndarray | None:
         """The track's level [m] (the median of the `span` fixes) just before `t` [s], or None."""

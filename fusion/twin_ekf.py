@@ -783,12 +783,24 @@ class TwinEkf:
     def _undoes_carried(self, index: int, shift: np.ndarray) -> bool:
         """Whether the shift at fix `index` undoes `carried_jump`: later, the other way, and the same size to
         `FixJumps.undo_tolerance` (a slow fault's end and a step of the other sign differ in size; a step's start
-        and end do not, but each is measured on noisy fixes)."""
+        and end do not, but each is measured on noisy fixes). With `undo_span_max` above `FixJumps.span` the
+        pair must also pass measured again over as many fixes each side as there are, up to it (half the fixes
+        between them at most), against the tolerance of that span: the longer measure can only veto a pair
+        (its windows may reach into a neighbouring jump the short one does not see)."""
         carried = self.carried_jump
         if carried is None or index <= carried[0]:
             return False
-        size = max(float(np.linalg.norm(shift)), float(np.linalg.norm(carried[1])))
-        return float(np.linalg.norm(shift + carried[1])) <= self.fix_jumps.undo_tolerance(size)
+        jumps = self.fix_jumps
+
+        def pair(opening: np.ndarray, closing: np.ndarray, span: int) -> bool:
+            size = max(float(np.linalg.norm(opening)), float(np.linalg.norm(closing)))
+            return float(np.linalg.norm(opening + closing)) <= jumps.undo_tolerance(size, span)
+
+        if not pair(carried[1], shift, jumps.span):
+            return False
+        span = min(self.options.undo_span_max, (index - carried[0]) // 2, jumps.fixes_since(index))
+        again = (jumps.shift(carried[0], span), jumps.shift(index, span)) if span > jumps.span else (None, None)
+        return again[0] is None or again[1] is None or pair(again[0][0], again[1][0], span)
 
     def _review_carried_jump(self) -> None:
         """In a hold: a jump that undoes the one the filter carries (`_note_carried_jump`) is that fault's end."""

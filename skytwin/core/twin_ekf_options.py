@@ -98,6 +98,12 @@ class TwinEkfOptions(StrictModel):
     #: error, not its slow error, which hardly moves over a few seconds), never under `jump_min_m`
     jump_scale: Literal["eph", "fixes"] = "eph"
     jump_min_m: float = Field(3.0, gt=0.0)
+    #: a jump that undoes the one a hold ended on (`TwinEkf._undoes_carried`) must also pass with both shifts
+    #: measured again over up to this many fixes each side (never more than half the fixes between them, nor
+    #: more than have come since): the two are far apart in time, each was measured on `FixJumps.span` noisy
+    #: fixes, and a slow fault's end and a step of twice its size can then look like a pair. 3 (the span
+    #: itself): no second measure
+    undo_span_max: int = Field(10, ge=3)
     # the barometer (`TwinEkf.step(baro=...)`): its ISA altitude is the height's reference between GPS fixes, as
     # PX4 EKF2 uses it by default. Its bias state is zeroed at the first sample (where the filter then stands:
     # on the pad) and walks very slowly: as in PX4, the height reference's own bias is not something the other

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from skytwin.core.twin_ekf_options import TwinEkfOptions
 from skytwin.fusion.fix_jumps import FixJumps
+from skytwin.fusion.twin_ekf import TwinEkf
 
 
 def _track(offsets: list[float], seed: int = 0, sigma: float = 0.9) -> FixJumps:
@@ -74,3 +76,41 @@ def test_the_undo_tolerance_follows_the_shifts_noise_but_never_passes_half_the_j
     assert noisy.undo_tolerance(40.0) == 0.3 * 40.0  # a large jump: its size's 30 % is the wider
     assert _track([0.0] * 200, sigma=3.0).undo_tolerance(8.0) == 4.0  # the noise is wider than half: capped
     assert FixJumps().undo_tolerance(8.0) == 0.3 * 8.0  # no scatter measured yet
+
+
+def test_a_longer_span_measures_a_shift_closer_and_narrows_the_tolerance() -> None:
+    """Over ten fixes each side a shift's median sees more fixes (here a gradual rise: the first three after the
+    jump short by 2.5, 1.1 and 0.4 m, as the closed loop's dead reckoning makes them), and the noise term of the
+    tolerance shrinks by √(3/10)."""
+    offsets = [0.0] * 100 + [10.0] * 60
+    offsets[100:103] = [7.5, 8.9, 9.6]
+    jumps = _track(offsets, sigma=0.8)
+    short, long = jumps.shift(100)[0][0], jumps.shift(100, span=10)[0][0]
+    assert abs(long - 10.0) < abs(short - 10.0) and abs(long - 10.0) < 0.8
+    assert jumps.shift(100, span=10)[1] == 10 and jumps.fixes_since(150) == 10
+    scatter = jumps.shift_scatter()
+    assert np.isclose(jumps.undo_tolerance(20.0, span=10), max(6.0, 3.0 * np.sqrt(2.0 * 3 / 10) * scatter))
+
+
+def _carried_pair(opening_m: float, closing_m: float, seed: int, undo_span_max: int) -> bool:
+    """A twin EKF carrying the shift at fix 150 (`opening_m`, east) that a hold ended on: is the shift at fix 250,
+    which takes the track `closing_m` the other way over three fixes (short by 2.5, 1.1 and 0.4 m), its undo?"""
+    ekf = TwinEkf(TwinEkfOptions(measurement="gps_fixes", undo_span_max=undo_span_max))
+    offsets = [0.0] * 150 + [opening_m] * 100 + [opening_m + closing_m] * 50
+    offsets[250:253] = [opening_m + closing_m - short for short in (2.5, 1.1, 0.4)]
+    ekf.fix_jumps = _track(offsets, seed=seed, sigma=0.8)
+    ekf.carried_jump = (150, ekf.fix_jumps.shift(150)[0])
+    return ekf._undoes_carried(250, ekf.fix_jumps.shift(250)[0])
+
+
+def test_a_step_twice_a_carried_slow_faults_end_is_not_its_undo() -> None:
+    """A slow fault's end (5 m back) that a hold ended on is carried; 100 s later a 10-m step the other way
+    starts. On three fixes each side the two shifts can sum to within their noise (the step's first fixes come in
+    short, the ramp's end is measured small), and the step is then taken for the ramp end's undo, so the hold ends
+    on the stepped fixes; measured again over ten fixes each side they cannot (seeds 0-7). A true pair (a 10-m
+    step's start carried, its end 100 s later) that is one on three fixes stays one on ten (the longer measure
+    only vetoes)."""
+    misread = {span: sum(_carried_pair(-5.0, 10.0, seed, span) for seed in range(8)) for span in (3, 10)}
+    assert misread[3] >= 3 and misread[10] == 0, misread
+    paired = {span: [_carried_pair(-10.0, 10.0, seed, span) for seed in range(8)] for span in (3, 10)}
+    assert paired[10] == paired[3] and sum(paired[10]) >= 7, paired
