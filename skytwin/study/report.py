@@ -131,12 +131,13 @@ def markdown(document: dict) -> str:
     finished = [c for c in cells if c["status"] == "finished"]
     lines += [f"{len(finished)} of {len(cells)} cells finished.", ""]
     for label, methods in document["aggregates"].items():
+        # a metric no method has on this scenario (after-fault spans on a flight too short for them) is left out
+        columns = [m for m in TABLE_METRICS if any(metrics[m]["n"] for metrics in methods.values())]
         lines += [f"## {label}", "", "mean [95 % CI] (median; worst seed) over the finished seeds", "",
-                  "| method | n | " + " | ".join(TABLE_METRICS) + " |",
-                  "|---|---|" + "---|" * len(TABLE_METRICS)]
+                  "| method | n | " + " | ".join(columns) + " |", "|---|---|" + "---|" * len(columns)]
         for method, metrics in methods.items():
             row = [method, str(metrics["ate_m"]["n"])]
-            for metric in TABLE_METRICS:
+            for metric in columns:
                 s = metrics[metric]
                 worst = s["worst"]
                 row.append(f"{_num(s['mean'])} {_ci(s['ci95'])} ({_num(s['median'])}; "
@@ -148,8 +149,12 @@ def markdown(document: dict) -> str:
             lines += [f"Paired `{pair}` (median ratio [bootstrap 95 % CI], Wilcoxon p):", "",
                       "| metric | n | median ratio | 95 % CI | Wilcoxon p |", "|---|---|---|---|---|"]
             for metric, p in metrics.items():
-                lines.append(f"| {metric} | {p['n']} | {_num(p['median_ratio'])} | {_ci(p['ci95'])} | "
-                             f"{_num(p['wilcoxon_p'])} |")
+                if p["n"]:
+                    lines.append(f"| {metric} | {p['n']} | {_num(p['median_ratio'])} | {_ci(p['ci95'])} | "
+                                 f"{_num(p['wilcoxon_p'])} |")
+            unpaired = [metric for metric, p in metrics.items() if not p["n"]]
+            if unpaired:  # a metric one of the two lacks (the lifecycle), or a span these flights do not reach
+                lines += ["", f"Not paired on these flights: {', '.join(unpaired)}."]
             lines.append("")
     failed = [c for c in cells if c["status"] != "finished"]
     lines += ["## Failed cells", ""]
