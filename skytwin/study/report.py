@@ -129,7 +129,10 @@ def markdown(document: dict) -> str:
     lines.append("")
     cells = document["cells"]
     finished = [c for c in cells if c["status"] == "finished"]
-    lines += [f"{len(finished)} of {len(cells)} cells finished.", ""]
+    lines += [f"{len(finished)} of {len(cells)} cells finished.", "",
+              "`nees_mean` is the mean position NEES (3 dof: 3 = consistent, larger = over-confident) in each "
+              "method's own frame; the naive graph is over-confident by design (white GPS noise, no fault "
+              "handling).", ""]
     for label, methods in document["aggregates"].items():
         # a metric no method has on this scenario (after-fault spans on a flight too short for them) is left out
         columns = [m for m in TABLE_METRICS if any(metrics[m]["n"] for metrics in methods.values())]
