@@ -75,6 +75,7 @@ def test_outputs(cells, tmp_path) -> None:
     assert "tuning seeds: **yes" in md and "| default | 1003 | failed | 2 |" in md and "boom" in md
     # a metric with no pair (the lifecycle: only the twin EKF has one) is named once, not a row of n/a
     assert "| lifecycle.alarms | 0 |" not in md and "Not paired on these flights: " in md
+    assert "over-confident by design" in md
     assert "lifecycle.alarms" in md.split("Not paired on these flights: ")[1].splitlines()[0]
     page = (tmp_path / "study.html").read_text()
     assert page.count("data:image/png;base64,") == 2 and "boom" in page and "<table>" in page
