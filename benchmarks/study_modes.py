@@ -8,7 +8,7 @@ before and after (any other load skews the times). Then whether the two give the
 
     .venv/bin/python benchmarks/study_modes.py [--spec paper-quick] [--modes none,png] [--out DIR]
 
-`png` on `paper-quick` writes about 38 GB; OUT must have the room.
+`png` on `paper-quick` writes about 36 GB; OUT must have the room.
 """
 
 from __future__ import annotations
