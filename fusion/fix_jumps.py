@@ -83,10 +83,6 @@ class FixJumps:
         noise = 0.0 if scatter is None else 3.0 * float(np.sqrt(2.0 * self.span / span)) * scatter
         return max(UNDO_FRACTION * size_m, min(noise, 0.5 * size_m))
 
-    def fixes_since(self, index: int) -> int:
-        """How many fixes the track holds from `index` on (that one included)."""
-        return sum(1 for i, _t, _y in self.track if i >= index)
-
     def level_before(self, t: float) -> np.ndarray | None:
         """The track's level [m] (the median of the `span` fixes) just before `t` [s], or None."""
         ys = [y for _i, ti, y in self.track if ti < t][-self.span:]

@@ -798,9 +798,11 @@ class TwinEkf:
 
         if not pair(carried[1], shift, jumps.span):
             return False
-        span = min(self.options.undo_span_max, (index - carried[0]) // 2, jumps.fixes_since(index))
-        again = (jumps.shift(carried[0], span), jumps.shift(index, span)) if span > jumps.span else (None, None)
-        return again[0] is None or again[1] is None or pair(again[0][0], again[1][0], span)
+        span = min(self.options.undo_span_max, (index - carried[0]) // 2, jumps.count - index)  # fixes since
+        if span <= jumps.span:
+            return True
+        opening, closing = jumps.shift(carried[0], span), jumps.shift(index, span)
+        return opening is None or closing is None or pair(opening[0], closing[0], span)
 
     def _review_carried_jump(self) -> None:
         """In a hold: a jump that undoes the one the filter carries (`_note_carried_jump`) is that fault's end."""

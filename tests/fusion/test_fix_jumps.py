@@ -87,7 +87,7 @@ def test_a_longer_span_measures_a_shift_closer_and_narrows_the_tolerance() -> No
     jumps = _track(offsets, sigma=0.8)
     short, long = jumps.shift(100)[0][0], jumps.shift(100, span=10)[0][0]
     assert abs(long - 10.0) < abs(short - 10.0) and abs(long - 10.0) < 0.8
-    assert jumps.shift(100, span=10)[1] == 10 and jumps.fixes_since(150) == 10
+    assert jumps.shift(100, span=10)[1] == 10
     scatter = jumps.shift_scatter()
     assert np.isclose(jumps.undo_tolerance(20.0, span=10), max(6.0, 3.0 * np.sqrt(2.0 * 3 / 10) * scatter))
 
