@@ -325,6 +325,9 @@ def lifecycle_section(out: Path, metrics: dict) -> list[str]:
                f"fault window's end: {after}. RMSE 30–60 s after the windows: "
                + (f"{m['after_faults_rmse_m']:.3f} m." if m.get("after_faults_rmse_m") is not None else
                   "n/a (the flight ends before)."),
+               "", "Every transition, with what the filter did with that step's position measurement (`used`, "
+               "`gated`, `fault_hold`, `recovered`, `position_reset`, `drift_alarm`; `no_fix`: no new GPS fix came "
+               "that step, as when the twin re-synchronises between fixes):",
                "", "| t [s] | decision | why |", "|---|---|---|"]
         for line in path.read_text().splitlines()[1:]:
             cells = line.split(",")
