@@ -61,24 +61,13 @@ def _rivals(run: Path) -> dict:
     return {"vo_imu": vo["methods"]["vo_imu"]["ate_m"], "gps_imu": methods["gps_imu"]["ate_m"]}
 
 
-def recorded_ranges(run: Path) -> list:
-    """The ground ranges the flight measured (its twin EKF's input recording; none in flights before them)."""
-    from skytwin.core.measurements import GroundRange
-    from skytwin.io.ekf_inputs import read_ekf_inputs
-
-    path = run / "trajectories" / "gps_vo_imu_twin.inputs.npz"
-    if not path.is_file():
-        return []
-    steps, _options = read_ekf_inputs(path)
-    return [s for step in steps for s in step[4] if isinstance(s, GroundRange)]
-
-
 def one(job: tuple[Path, str, dict, bool]) -> dict:
     """One flight and one row: the offline graph's scores (or the flight's own for `as flown`)."""
     from skytwin.flight.closed_loop import takeoff_height_m
     from skytwin.fusion.options import PoseGraphOptions
     from skytwin.fusion.run import fuse_pose_graph, without_calibration_drift
     from skytwin.fusion.vio_track import VioTrack
+    from skytwin.io.ekf_inputs import recorded_ground_ranges
     from skytwin.io.trajectory import read_estimates
 
     run, label, fields, raw_vio = job
@@ -89,7 +78,8 @@ def one(job: tuple[Path, str, dict, bool]) -> dict:
         options = PoseGraphOptions.model_validate({"takeoff_height_m": takeoff_height_m(), **fields})
         vio = VioTrack.read(run / "trajectories" / "vo_imu.txt")
         vio = vio if raw_vio else without_calibration_drift(vio)
-        poses = fuse_pose_graph(run / "dataset", vio, True, options, recorded_ranges(run)).causal
+        ranges = recorded_ground_ranges(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
+        poses = fuse_pose_graph(run / "dataset", vio, True, options, ranges).causal
     return {"flight": "/".join(run.parts[-3:-1]), "row": label, **_scores(run, poses, rivals)}
 
 

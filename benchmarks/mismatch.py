@@ -2,7 +2,8 @@
 
 Reads a finished `skytwin study mismatch` folder (the generator's GPS and IMU errors varied per label, the
 estimators on their defaults). Each cell's recorded flight (its dataset's imu0/gps0 and the VIO track the
-loop ran online, `trajectories/vo_imu.txt`) is fused again offline, twice:
+loop ran online, `trajectories/vo_imu.txt`, back to the VIO's own marginals, with the depth camera's ground ranges
+the flight recorded) is fused again offline, twice:
 - **defaults**: what every user gets. `gps_imu` estimates the bias share from the log (τ 120 s);
   `gps_vo_imu` takes a generic receiver's split (`GENERIC_GPS_BIAS_SHARE`, τ `GENERIC_GPS_BIAS_TAU_S`);
 - **matched**: both told the generator's own model, read from the cell's scenario: the slow share
@@ -11,7 +12,9 @@ loop ran online, `trajectories/vo_imu.txt`) is fused again offline, twice:
   noise and is not re-run, so `gps_vo_imu` gets no IMU correction.
 Both are scored against the dataset's truth (`skytwin.eval.evaluate`: ATE in ENU, mean position NEES of 3
 dof). Per label: mean and Student-t 95 % CI over the seeds, and the per-seed ratio of the defaults' ATE to
-the matched run's. The issue's targets: mean NEES within [0.5, 3]× 3 dof, ATE ratio ≤ 1.25.
+the matched run's. The targets: mean NEES within [0.5, 3]× 3 dof, ATE ratio ≤ 1.25. Each cell's line also gives
+the flight's own figures (`as flown`, its metrics.json): the offline graph does not replay the loop's magnetometer
+heading or its keyframes as they came, so its defaults are close to the flight's, not equal.
 
     .venv/bin/python benchmarks/mismatch.py STUDY_DIR [--json FILE]
 """
@@ -53,16 +56,20 @@ def fuse_cell(cell: Path, matched: bool, work: Path) -> dict[str, dict]:
     from skytwin.fusion import run as fusion_run
     from skytwin.fusion.options import GpsImuOptions, PoseGraphOptions
     from skytwin.fusion.vio_track import VioTrack
+    from skytwin.io.ekf_inputs import recorded_ground_ranges
     from skytwin.io.trajectory import write_tum_estimates
 
     run, scenario = cell / "run", load_scenario(cell / "scenario.yaml")  # the cell's plan, as it flew
     dataset = run / "dataset"
     gps_imu_update, graph_update = matched_options(scenario) if matched else ({}, {})
-    vio = VioTrack.read(run / "trajectories" / "vo_imu.txt")
+    # the graph's input in flight: the VIO's own marginals (vo_imu.txt carries its calibration drift on top) and
+    # the depth camera's ground ranges
+    vio = fusion_run.without_calibration_drift(VioTrack.read(run / "trajectories" / "vo_imu.txt"))
+    ranges = recorded_ground_ranges(run / "trajectories" / "gps_vo_imu_twin.inputs.npz")
     results = {
         "gps_imu": fusion_run.fuse_gps_imu(dataset, GpsImuOptions(**gps_imu_update)),
         "gps_vo_imu": fusion_run.fuse_pose_graph(dataset, vio, options=PoseGraphOptions(
-            takeoff_height_m=takeoff_height_m(), **graph_update)),
+            takeoff_height_m=takeoff_height_m(), **graph_update), ranges=ranges),
     }
     paths = []
     for name, result in results.items():
@@ -106,8 +113,10 @@ def main() -> int:
                     work.mkdir()
                     row["matched" if matched else "defaults"] = fuse_cell(cell, matched, work)
                 rows.setdefault(label_dir.name, []).append(row)
+                flown = json.loads((cell / "run" / "metrics.json").read_text())["methods"]
                 print(f"  {label_dir.name} {cell.name}: " + ", ".join(
-                    f"{m} ATE {row['defaults'][m]['ate_m']:.2f}/{row['matched'][m]['ate_m']:.2f} m"
+                    f"{m} ATE {row['defaults'][m]['ate_m']:.2f}/{row['matched'][m]['ate_m']:.2f} m "
+                    f"(as flown {flown[m]['ate_m']:.2f} m, NEES {flown[m]['nees_mean']:.1f})"
                     for m in METHODS), flush=True)
     print("\n| generator | method | ATE defaults [m] | ATE matched [m] | ATE ratio | NEES defaults | NEES matched "
           "| n |")

@@ -120,3 +120,13 @@ def read_ekf_inputs(path: str | Path) -> tuple[list[Step], dict]:
         start_contact += n_contacts
         start_range += n_ranges
     return steps, options
+
+
+def recorded_ground_ranges(path: str | Path) -> list[GroundRange]:
+    """The depth camera's ground ranges a flight measured, from its twin EKF input recording (`path`): the robust
+    graph had them in flight, and a dataset does not hold them. None recorded (or no recording at all, as in
+    runs without a twin EKF): an empty list."""
+    if not Path(path).is_file():
+        return []
+    steps, _options = read_ekf_inputs(path)
+    return [sample for step in steps for sample in step[4] if isinstance(sample, GroundRange)]

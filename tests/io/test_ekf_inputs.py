@@ -8,7 +8,7 @@ import pytest
 from skytwin.core.errors import DatasetError
 from skytwin.core.measurements import BaroSample, GroundContact, GroundRange, PoseEstimate
 from skytwin.fusion.twin_ekf import TwinStep
-from skytwin.io.ekf_inputs import read_ekf_inputs, write_ekf_inputs
+from skytwin.io.ekf_inputs import read_ekf_inputs, recorded_ground_ranges, write_ekf_inputs
 
 
 def _pose(t: float, velocity: bool = True, status: str = "ok") -> PoseEstimate:
@@ -58,3 +58,13 @@ def test_a_recording_from_before_ground_contacts_and_ranges_reads(tmp_path) -> N
     np.savez_compressed(path, **arrays)
     (step,), _ = read_ekf_inputs(path)
     assert step[4] == (BaroSample(0.05, 101000.0),)
+
+
+def test_the_ground_ranges_of_a_recording_in_flight_order(tmp_path) -> None:
+    ranges = [GroundRange(0.15, 3.25, 0.26, 4100), GroundRange(0.25, 3.5, 0.28, 3900)]
+    steps = [(_pose(0.2), None, None, None, (BaroSample(0.15, 101000.0), ranges[0])),
+             (_pose(0.3), None, None, None, (ranges[1], GroundContact(0.27, 0.02)))]
+    path = tmp_path / "x.inputs.npz"
+    write_ekf_inputs(path, steps, "{}")
+    assert recorded_ground_ranges(path) == ranges
+    assert recorded_ground_ranges(tmp_path / "absent.inputs.npz") == []
