@@ -119,18 +119,22 @@ def main() -> int:
                     f"(as flown {flown[m]['ate_m']:.2f} m, NEES {flown[m]['nees_mean']:.1f})"
                     for m in METHODS), flush=True)
     print("\n| generator | method | ATE defaults [m] | ATE matched [m] | ATE ratio | NEES defaults | NEES matched "
-          "| n |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| NEES outside the faults, defaults | matched | n |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for label, cell_rows in rows.items():
         for m in METHODS:
             ate_d = [r["defaults"][m]["ate_m"] for r in cell_rows]
             ate_m = [r["matched"][m]["ate_m"] for r in cell_rows]
             nees_d = [r["defaults"][m]["nees_mean"] / NEES_DOF for r in cell_rows]
             nees_m = [r["matched"][m]["nees_mean"] / NEES_DOF for r in cell_rows]
+            outside_d = [r["defaults"][m]["nees_outside_faults_mean"] / NEES_DOF for r in cell_rows]
+            outside_m = [r["matched"][m]["nees_outside_faults_mean"] / NEES_DOF for r in cell_rows]
             ratio = [d / x for d, x in zip(ate_d, ate_m, strict=True)]
             print(f"| {label} | {m} | {summary(ate_d)} | {summary(ate_m)} | {summary(ratio)} | "
-                  f"{summary(nees_d)}× | {summary(nees_m)}× | {len(cell_rows)} |")
-    print("\nNEES is given per dof (÷ 3): the target is [0.5, 3]×; the ATE ratio target ≤ 1.25.")
+                  f"{summary(nees_d)}× | {summary(nees_m)}× | {summary(outside_d)}× | {summary(outside_m)}× | "
+                  f"{len(cell_rows)} |")
+    print("\nNEES is given per dof (÷ 3): the target is [0.5, 3]×; the ATE ratio target ≤ 1.25. Outside the faults: "
+          "the mean over the poses outside the GPS fault windows (a fault taken in is inconsistent by design).")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0

@@ -10,6 +10,8 @@ Per trajectory (method name = file stem, e.g. `gps_vo_imu.txt` → `gps_vo_imu`)
   declared frame: on the `ate_m` error in ENU; in its own gauge for a VIO (anchored at its first pose by
   yaw and translation, where its covariance starts, not after a whole-trajectory fit that the covariance
   does not describe); None without a cov file;
+- `nees_outside_faults_mean`: the same mean over the poses outside the GPS fault windows: a fault makes any
+  estimator that takes it in inconsistent by design, so this is the covariance's own consistency;
 - `fault_windows`: max and RMSE of the `ate_m` error inside `gps0/faults.csv` windows (None if none);
 - `camera_fault_windows`: the same inside the union of `cam0/faults.csv` windows (the scenario's camera
   faults, in true exposure time [s]; None without any, or where no pose falls inside one);
@@ -88,6 +90,13 @@ def _finite_or_none(value: float | None) -> float | None:
     return None if value is None or not np.isfinite(value) else round(float(value), 6)
 
 
+def _mean_or_none(values: np.ndarray | None) -> float | None:
+    """The mean of the finite `values`, or None when there are none."""
+    if values is None or not np.isfinite(values).any():
+        return None
+    return _finite_or_none(float(np.nanmean(values)))
+
+
 def _window_stats(norms: np.ndarray, inside: np.ndarray) -> dict[str, float | None] | None:
     """`{max_m, rmse_m}` of the error norms [m] where `inside` holds; None where it holds nowhere."""
     if not inside.any():
@@ -127,7 +136,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         rot = Rotation.from_matrix(R) * Rotation.from_quat(q_est[:, [1, 2, 3, 0]])
         q_for_rpe = rot.as_quat()[:, [3, 0, 1, 2]]
     p_for_rpe = p_aligned if aligned else p_est
-    sigma, nees_mean, covariance_error = None, None, None
+    sigma, nees_mean, covariance_error, nees_values = None, None, None, None
     if track.covariance_rows:
         matched = track.matched[assoc.i_est]
         if matched.all():
@@ -138,9 +147,9 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
                 nees_cov = Ra @ nees_cov @ Ra.T
             sigma = np.sqrt(np.clip(np.einsum("nii->ni", nees_cov), 0, None))
             covariance_error = nees_err
-            values = nees(nees_err, nees_cov)
-            if np.isfinite(values).any():
-                nees_mean = float(np.nanmean(values))
+            nees_values = nees(nees_err, nees_cov)
+            if np.isfinite(nees_values).any():
+                nees_mean = float(np.nanmean(nees_values))
         else:
             raise EvalError(f"{track.covariance_file}: {int(np.sum(~matched))} trajectory poses have no "
                             "covariance row")
@@ -152,6 +161,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         "rpe_1m": _finite_or_none(rpe_translation_rmse(t, p_ref, q_ref, p_for_rpe, q_for_rpe, 1.0)),
         "rpe_10m": _finite_or_none(rpe_translation_rmse(t, p_ref, q_ref, p_for_rpe, q_for_rpe, 10.0)),
         "nees_mean": _finite_or_none(nees_mean),
+        "nees_outside_faults_mean": _mean_or_none(None if nees_values is None else nees_values[~inside]),
         "fault_windows": _window_stats(norms, inside),
         "outside_faults_rmse_m": _finite_or_none(rmse(norms[~inside])) if (~inside).any() else None,
         **_after_faults(t, norms, inside, windows, path),

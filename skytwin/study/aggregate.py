@@ -19,7 +19,8 @@ from typing import Any
 from skytwin.core.errors import StudyError
 from skytwin.study.stats import paired, summarize
 
-METRICS = ("ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows.max_m",
+METRICS = ("ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "nees_outside_faults_mean",
+           "fault_windows.max_m",
            "fault_windows.rmse_m", "outside_faults_rmse_m", "after_faults_rmse_m", "camera_fault_windows.max_m",
            "camera_fault_windows.rmse_m", "lifecycle.alarms",
            "lifecycle.hold_s_max", "lifecycle.accepted_after_max_s")
@@ -85,7 +86,7 @@ def aggregate(cells: Iterable[FinishedCell]) -> tuple[dict, dict]:
         table = _table(by_label[label])
         aggregates[label] = {
             method: {metric: summarize([s for s, _ in rows], [v for _, v in rows],
-                                       worst="ratio" if metric == "nees_mean" else "max", target=NEES_DOF)
+                                       worst="ratio" if metric.startswith("nees_") else "max", target=NEES_DOF)
                      for metric, rows in table[method].items()}
             for method in sorted(table)}
         pairs[label] = {}

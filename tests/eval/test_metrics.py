@@ -17,8 +17,8 @@ from skytwin.eval.metrics import associate, umeyama_se3
 from skytwin.io.trajectory import write_tum_estimates
 from skytwin.io.truth import TruthReader
 
-SCHEMA = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
-          "camera_fault_windows", "poses_matched", "trajectory_coverage", "truth_coverage"}
+SCHEMA = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "nees_outside_faults_mean", "fault_windows",
+          "outside_faults_rmse_m", "camera_fault_windows", "poses_matched", "trajectory_coverage", "truth_coverage"}
 
 
 def make_estimate(dataset, path, *, yaw_deg=0.0, offset=(0.0, 0.0, 0.0), noise=0.3, seed=0, rate_hz=10.0,
@@ -121,6 +121,19 @@ def test_fault_window_statistics(dataset, tmp_path):
     assert m["fault_windows"]["max_m"] == pytest.approx(5.0, abs=1e-6)
     assert m["fault_windows"]["rmse_m"] == pytest.approx(5.0, abs=1e-6)
     assert m["outside_faults_rmse_m"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_nees_outside_the_fault_windows_leaves_the_fault_out(dataset, tmp_path):
+    windows = [(f.t_start_s, f.t_end_s) for f in TruthReader(dataset).faults()]
+
+    def fault_offset(t):  # a consistent estimate that takes a 5-m fault in, 10 σ
+        return np.array([5.0, 0.0, 0.0]) if any(a <= t < b for a, b in windows) else np.zeros(3)
+
+    path = make_estimate(dataset, tmp_path / "gps_fault.txt", cov_sigma=[0.5, 0.5, 0.5], seed=5, rate_hz=20.0,
+                         fault_offset=fault_offset)
+    m = evaluate(dataset, [path], {"gps_fault": "enu"})[0]["methods"]["gps_fault"]
+    assert m["nees_mean"] > 10.0
+    assert m["nees_outside_faults_mean"] == pytest.approx(3.0, rel=0.15)
 
 
 def test_cli_writes_the_contract_schema_deterministically_with_plots(dataset, tmp_path, cli):

@@ -62,8 +62,8 @@ def test_metrics_schema_and_loose_ordering(run_out) -> None:
         assert all(v is not None and 0.0 <= v < 10.0 for v in row.values()), (h, row)
     assert m["prediction"]["0.1"]["twin"] < m["prediction"]["3.0"]["twin"]  # errors grow with the horizon
     assert set(m["methods"]) == set(METHODS)
-    keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "fault_windows", "outside_faults_rmse_m",
-            "camera_fault_windows", "poses_matched", "trajectory_coverage", "truth_coverage"}
+    keys = {"ate_m", "ate_aligned_m", "rpe_1m", "rpe_10m", "nees_mean", "nees_outside_faults_mean", "fault_windows",
+            "outside_faults_rmse_m", "camera_fault_windows", "poses_matched", "trajectory_coverage", "truth_coverage"}
     keys |= {"after_faults_rmse_m"} if m["scenario"]["faults"] else set()  # the scenario has windows
     for name, entry in m["methods"].items():
         assert set(entry) == keys | ({"lifecycle"} if name == "gps_vo_imu_twin" else set()), name
