@@ -136,7 +136,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         rot = Rotation.from_matrix(R) * Rotation.from_quat(q_est[:, [1, 2, 3, 0]])
         q_for_rpe = rot.as_quat()[:, [3, 0, 1, 2]]
     p_for_rpe = p_aligned if aligned else p_est
-    sigma, nees_mean, covariance_error, nees_values = None, None, None, None
+    sigma, covariance_error, nees_values = None, None, None
     if track.covariance_rows:
         matched = track.matched[assoc.i_est]
         if matched.all():
@@ -148,8 +148,6 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
             sigma = np.sqrt(np.clip(np.einsum("nii->ni", nees_cov), 0, None))
             covariance_error = nees_err
             nees_values = nees(nees_err, nees_cov)
-            if np.isfinite(nees_values).any():
-                nees_mean = float(np.nanmean(nees_values))
         else:
             raise EvalError(f"{track.covariance_file}: {int(np.sum(~matched))} trajectory poses have no "
                             "covariance row")
@@ -160,7 +158,7 @@ def score_trajectory(path: str | Path, truth, windows: list[tuple[float, float]]
         "ate_aligned_m": _finite_or_none(rmse(err_aligned)),
         "rpe_1m": _finite_or_none(rpe_translation_rmse(t, p_ref, q_ref, p_for_rpe, q_for_rpe, 1.0)),
         "rpe_10m": _finite_or_none(rpe_translation_rmse(t, p_ref, q_ref, p_for_rpe, q_for_rpe, 10.0)),
-        "nees_mean": _finite_or_none(nees_mean),
+        "nees_mean": _mean_or_none(nees_values),
         "nees_outside_faults_mean": _mean_or_none(None if nees_values is None else nees_values[~inside]),
         "fault_windows": _window_stats(norms, inside),
         "outside_faults_rmse_m": _finite_or_none(rmse(norms[~inside])) if (~inside).any() else None,
