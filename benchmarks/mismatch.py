@@ -5,7 +5,8 @@ estimators on their defaults). Each cell's recorded flight (its dataset's imu0/g
 loop ran online, `trajectories/vo_imu.txt`, back to the VIO's own marginals, with the depth camera's ground ranges
 the flight recorded) is fused again offline, twice:
 - **defaults**: what every user gets. `gps_imu` estimates the bias share from the log (τ 120 s);
-  `gps_vo_imu` takes a generic receiver's split (`GENERIC_GPS_BIAS_SHARE`, τ `GENERIC_GPS_BIAS_TAU_S`);
+  `gps_vo_imu` measures it online on the fixes' changes against the VIO (`fusion.gps_error_split`), from a
+  generic receiver's split until it can (`GENERIC_GPS_BIAS_SHARE`; τ `GENERIC_GPS_BIAS_TAU_S` for both);
 - **matched**: both told the generator's own model, read from the cell's scenario: the slow share
   1 − `gps.white_fraction`, τ `gps.bias_tau_s`, the eph/epv scale 1 / `gps.reported_sigma_scale`, and, for
   `gps_imu`, the IMU noise densities' ratio to the datasheet's. The VIO ran online on the datasheet's IMU
@@ -45,7 +46,8 @@ def matched_options(scenario) -> tuple[dict, dict]:
     # the true densities over the stock ones: the factor the datasheet (what sensor.yaml says) is off by
     ratio = max(scenario.imu.gyro_noise_density / stock.gyro_noise_density,
                 scenario.imu.accel_noise_density / stock.accel_noise_density)
-    return {**common, "gps_error_model": "fixed", "imu_noise_scale": 2.0 * ratio}, common
+    fixed = {**common, "gps_error_model": "fixed"}  # the told share, not one measured on the log
+    return {**fixed, "imu_noise_scale": 2.0 * ratio}, fixed
 
 
 def fuse_cell(cell: Path, matched: bool, work: Path) -> dict[str, dict]:

@@ -107,6 +107,13 @@ class PoseGraphOptions(StrictModel):
     gps_bias_model: bool = True  # GPS error as Gauss–Markov bias + white (robust mode only; naive is white)
     gps_bias_fraction: float = Field(GENERIC_GPS_BIAS_SHARE, gt=0.0, lt=1.0)  # share of eph²/epv² that is slow
     gps_bias_tau_s: float = Field(GENERIC_GPS_BIAS_TAU_S, gt=0.0)  # its correlation time [s]
+    #: "estimate": the slow share is measured online on the fixes' changes against the VIO
+    #: (`fusion.gps_error_split`), `gps_bias_fraction` until `gps_model_min_fixes` of them are in; "fixed":
+    #: the given `gps_bias_fraction` throughout
+    gps_error_model: Literal["estimate", "fixed"] = "estimate"
+    gps_model_min_fixes: int = Field(30, ge=3)
+    gps_bias_share_min: float = Field(0.05, gt=0.0, lt=1.0)  # clip of the estimated share
+    gps_bias_share_max: float = Field(0.95, gt=0.0, lt=1.0)
     huber_k: float = Field(1.5, gt=0.0)  # Huber threshold on the whitened GPS residual
     gate_chi2_p: float = Field(0.999, gt=0.5, lt=1.0)  # χ²(3) gate probability
     cusum_k: float = Field(0.5, ge=0.0)  # CUSUM allowance, in σ of the normalised innovation

@@ -27,11 +27,13 @@ buffered fixes then enter the graph. Online: a keyframe enters when the VIO deli
 has arrived (t_f + latency) and the VIO keyframe after t_f exists. Output (causal) at every keyframe.
 
 Robust mode (`gps_vo_imu`) models the GPS error as a Gauss–Markov bias plus white noise (the usual
-single-frequency receiver model: `gps_bias_fraction` of eph²/epv² is a bias with correlation time
-`gps_bias_tau_s`; by default a generic receiver's figures, the same as `gps_imu`'s, not the simulator's),
+single-frequency receiver model: a share of eph²/epv² is a bias with correlation time `gps_bias_tau_s`),
 one bias state G_j per used fix, so the slow GPS error is not averaged away as if it
-were white and the covariance stays honest. It also adds the Huber kernel on GPS factors, a χ² gate on
-each fix's innovation (ν, S = J P Jᵀ + R with P the joint marginal of A, X_k and the bias), and a CUSUM
+were white and the covariance stays honest. The share is measured on the receiver's own fixes
+(`gps_error_model: estimate`, `fusion.gps_error_split`: the fix-to-fix changes against the VIO's are its white
+part), from `gps_model_min_fixes` changes on; until then, and with `fixed`, it is `gps_bias_fraction`, a generic
+receiver's figure, the same as `gps_imu`'s, not the simulator's. It also adds the Huber kernel on GPS factors, a
+χ² gate on each fix's innovation (ν, S = J P Jᵀ + R with P the joint marginal of A, X_k and the bias), and a CUSUM
 on the normalised innovations of the fixes that passed it. The CUSUM starts only once the alignment's yaw
 σ is down to `drift_arm_yaw_sigma_deg`: before that the fixes are still what the heading rests on, a drift
 cannot be told from a heading error, and an alarm would remove the heading with them. A CUSUM alarm
@@ -65,6 +67,7 @@ from skytwin.fusion.covariance import tangent_to_world, world_to_tangent
 from skytwin.fusion.fix_jumps import LOOKBACKS_S, UNDO_FRACTION, FixJumps
 from skytwin.fusion.gating import ChiSquareGate, Cusum
 from skytwin.fusion.gps import GpsTrack
+from skytwin.fusion.gps_error_split import SlowShareEstimator
 from skytwin.fusion.options import PoseGraphOptions
 from skytwin.fusion.vio_track import VioTrack
 
@@ -184,6 +187,11 @@ class GpsVioGraph:
         self.heading_guess: gtsam.Rot3 | None = None
         self._pending_fixes: list[int] = []  # fixes pushed, not yet due (online stepping)
         self.jumps = FixJumps()  # the fixes against the VIO's dead reckoning (robust mode, `step_jump_sigma`)
+        #: the slow share of eph²/epv² in use: `gps_bias_fraction` until `gps_error_model: estimate` has measured
+        #: it on the tracked fixes (`SlowShareEstimator`)
+        self.bias_share = self.o.gps_bias_fraction
+        self.share_estimator = SlowShareEstimator(self.o.gps_bias_tau_s, self.o.gps_model_min_fixes,
+                                                  self.o.gps_bias_share_min, self.o.gps_bias_share_max)
         self._tracked: tuple[int, np.ndarray, np.ndarray] | None = None  # (fix, z ENU, VIO position) last tracked
         self.open_step: tuple[int, np.ndarray, float, float] | None = None  # (index, shift [m], t [s], tolerance)
         self._innovations: deque[tuple[int, np.ndarray]] = deque(maxlen=self.jumps.keep)  # (index, ν_h [m])
@@ -217,11 +225,11 @@ class GpsVioGraph:
         return self.gps.sigma[fix] * self.o.gps_sigma_scale
 
     def _white_sigma(self, fix: int) -> np.ndarray:
-        return self._sigma(fix) * (np.sqrt(1.0 - self.o.gps_bias_fraction) if self.bias_on else 1.0)
+        return self._sigma(fix) * (np.sqrt(1.0 - self.bias_share) if self.bias_on else 1.0)
 
     def _bias_step(self, fix: int) -> tuple[float, np.ndarray]:
         """(φ, process variance per axis) from the newest bias state to this fix; φ = 0 for the first."""
-        var = self.o.gps_bias_fraction * self._sigma(fix) ** 2
+        var = self.bias_share * self._sigma(fix) ** 2
         if self.last_bias is None:
             return 0.0, var
         phi = float(np.exp(-(self.gps.t[fix] - self.last_bias[1]) / self.o.gps_bias_tau_s))
@@ -362,6 +370,7 @@ class GpsVioGraph:
             self.records.append(FixRecord(t_f, "used"))
             self.last_decision = "used"
             return
+        self._refresh_share()
         nu, S, yaw_var = self._innovation(fix, k, delta)
         stat = self.gate.statistic(nu, S)
         passes = stat <= self.gate.threshold
@@ -423,9 +432,19 @@ class GpsVioGraph:
         if self._tracked is not None and self._tracked[0] == fix - 1:
             moved = self.est.atPose3(ALIGN_KEY).rotation().rotate(p_vio - self._tracked[2])
             change = (z - self._tracked[1])[:2] - np.asarray(moved, dtype=float)[:2]
+            sigma = float(np.sqrt(0.5 * (self._sigma(fix)[0] ** 2 + self._sigma(fix - 1)[0] ** 2)))
+            self.share_estimator.add(float(self.gps.t[fix] - self.gps.t[fix - 1]), change, sigma)
         self._tracked = (fix, z, p_vio)
         index = self.jumps.add(float(self.gps.t[fix]), change)
         self._innovations.append((index, np.asarray(nu, dtype=float)[:2].copy()))
+
+    def _refresh_share(self) -> None:
+        """With `gps_error_model: estimate`, the slow share measured on the fixes tracked so far (causal: a fix is
+        weighed with what was known before it), once there are `gps_model_min_fixes` changes."""
+        if self.bias_on and self.o.gps_error_model == "estimate":
+            share = self.share_estimator.share()
+            if share is not None:
+                self.bias_share = share
 
     def _moved_away(self, index: int) -> bool:
         """Whether the shift at `index` took the fixes away from the graph's estimate: their mean horizontal
@@ -666,6 +685,10 @@ class GpsVioGraph:
         for r in self.records:
             decisions[r.decision] = decisions.get(r.decision, 0) + 1
         stats = {"fix_decisions": decisions, "drift_detection_from_s": self.drift_armed_t}
+        if self.bias_on:
+            measured = self.o.gps_error_model == "estimate" and self.share_estimator.share() is not None
+            stats.update({"gps_bias_share": round(self.bias_share, 4), "gps_bias_tau_s": self.o.gps_bias_tau_s,
+                          "gps_model": "estimated" if measured else "fixed"})
         if self.range_decisions:
             stats["ground_ranges"] = dict(sorted(self.range_decisions.items()))
         return PoseGraphResult([], smoothed, self.records, stats)

@@ -241,3 +241,22 @@ def test_a_range_to_a_roof_fails_its_gate():
     assert result.stats["ground_ranges"]["gated"] >= 18  # 2 Hz for 10 s, the first few may pass a wide gate
     t, err = height_errors(result.causal)
     assert err[(t >= 30.0) & (t < 42.0)].max() < 0.3
+
+
+@pytest.mark.parametrize("white_share", [0.1, 0.5])
+def test_the_robust_graph_measures_the_receivers_slow_share(white_share):
+    """The split of eph² into slow and white is learned on the fixes against the VIO, not taken as given."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 121.0, 1.0)
+    phi, sigma = np.exp(-1.0 / 60.0), 2.0
+    slow = np.zeros((len(t), 3))
+    slow[0] = rng.normal(0.0, sigma, 3)
+    for j in range(1, len(t)):
+        slow[j] = phi * slow[j - 1] + rng.normal(0.0, np.sqrt(1 - phi ** 2) * sigma, 3)
+    z = truth(t) + np.sqrt(1.0 - white_share) * slow + rng.normal(0.0, np.sqrt(white_share) * sigma, (len(t), 3))
+    gps = GpsTrack(t, z, np.full((len(t), 3), sigma), {"latitude": 0.0, "longitude": 0.0, "altitude": 0.0})
+    measured = GpsVioGraph(make_vio(duration=120.0), gps).run().stats
+    assert measured["gps_model"] == "estimated"
+    assert measured["gps_bias_share"] == pytest.approx(1.0 - white_share, abs=0.12)
+    given = GpsVioGraph(make_vio(duration=120.0), gps, PoseGraphOptions(gps_error_model="fixed")).run().stats
+    assert given["gps_model"] == "fixed" and given["gps_bias_share"] == PoseGraphOptions().gps_bias_fraction
