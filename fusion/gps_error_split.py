@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MAD_TO_SIGMA = 1.4826  #: a normal distribution's σ per median absolute deviation
+from skytwin.fusion.fix_jumps import MAD_TO_SIGMA
 
 
 @dataclass
