@@ -25,10 +25,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "instead of running it; a run's trajectories/vo_imu.txt also carries the drift its "
                         "calibration allows, which the graphs would count as VIO noise")
     parser.add_argument("--gps-bias-share", type=float, metavar="F",
-                        help="gps_imu: share of the receiver's eph²/epv² that is a slow bias, in (0, 1) "
-                        "(default: estimated from the log)")
+                        help="gps_imu and gps_vo_imu: share of the receiver's eph²/epv² that is a slow bias, in "
+                        "(0, 1) (default: estimated from the log)")
     parser.add_argument("--gps-bias-tau", type=float, metavar="S",
-                        help="gps_imu: correlation time of that bias [s] (default 120)")
+                        help="gps_imu and gps_vo_imu: correlation time of that bias [s] (default 120)")
     parser.add_argument("--nonholonomic-sigma", type=float, metavar="M_S",
                         help="gps_imu on a wheeled ground vehicle (body x forward): 1-σ [m/s] of its sideways and "
                         "vertical body velocity, which a car on a road keeps near zero (e.g. 0.2); default: off, "
@@ -49,15 +49,12 @@ def _vio_track(args):
     return VioTrack.from_estimates(run.estimates)
 
 
-def _gps_imu_options(args):
-    """GpsImuOptions from the flags; a bad value is a one-line error naming the flag."""
+def _gps_error_update(args, flags: tuple[tuple[str, str, object, str], ...]) -> dict:
+    """Option updates from the receiver-model flags given; a bad value is a one-line error naming the flag."""
     from skytwin.core.errors import ConfigError
-    from skytwin.fusion.options import GpsImuOptions
 
     update = {}
-    for flag, key, ok, expected in (("--gps-bias-share", "gps_bias_fraction", lambda v: 0 < v < 1, "in (0, 1)"),
-                                    ("--gps-bias-tau", "gps_bias_tau_s", lambda v: v > 0, "> 0 s"),
-                                    ("--nonholonomic-sigma", "nonholonomic_sigma_m_s", lambda v: v > 0, "> 0 m/s")):
+    for flag, key, ok, expected in flags:
         value = getattr(args, flag[2:].replace("-", "_"))
         if value is None:
             continue
@@ -66,7 +63,26 @@ def _gps_imu_options(args):
         update[key] = float(value)
     if args.gps_bias_share is not None:
         update["gps_error_model"] = "fixed"
-    return GpsImuOptions(**update)
+    return update
+
+
+_RECEIVER_FLAGS = (("--gps-bias-share", "gps_bias_fraction", lambda v: 0 < v < 1, "in (0, 1)"),
+                   ("--gps-bias-tau", "gps_bias_tau_s", lambda v: v > 0, "> 0 s"))
+
+
+def _gps_imu_options(args):
+    """GpsImuOptions from the flags."""
+    from skytwin.fusion.options import GpsImuOptions
+
+    return GpsImuOptions(**_gps_error_update(args, (*_RECEIVER_FLAGS, (
+        "--nonholonomic-sigma", "nonholonomic_sigma_m_s", lambda v: v > 0, "> 0 m/s"))))
+
+
+def _graph_options(args):
+    """PoseGraphOptions from the receiver-model flags (the robust graph's bias model; the naive graph has none)."""
+    from skytwin.fusion.options import PoseGraphOptions
+
+    return PoseGraphOptions(**_gps_error_update(args, _RECEIVER_FLAGS))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
         if args.mode == "vo_imu":
             result = fusion_run.vo_imu_in_enu(args.dataset, vio)
         else:
-            result = fusion_run.fuse_pose_graph(args.dataset, vio, robust=args.mode == "gps_vo_imu")
+            result = fusion_run.fuse_pose_graph(args.dataset, vio, robust=args.mode == "gps_vo_imu",
+                                                options=_graph_options(args))
     if args.mode == "gps_imu":
         fusion_run.check_coverage(result, *result.report["covers_s"])
     else:
