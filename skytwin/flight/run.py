@@ -374,7 +374,8 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
                                             for g in flight.ground_strikes) or "none",
                 "ground_ranges": (f"{ranges['measured']} from the depth camera's ground plane, {ranges['used']} "
                                   f"inside the twin EKF's height gate, {ranges['gps_vo_imu_used']} in the robust "
-                                  "pose graph (one every 0.5 s at most)")}
+                                  "pose graph (one every 0.5 s at most)"),
+                "gps_vo_imu_receiver_model": _receiver_model(flight.online.stats.get("gps_vo_imu", {}))}
     summary = {"control": "gps_vo_imu_twin", "ekf_measurement": options.measurement,
                "armed_at_s": round(float(flight.armed_at_s), 3),
                "predictor_rmse_m": {k: round(v, 4) for k, v in predictors.items()}, "note": FLIGHT_NOTE,
@@ -382,6 +383,16 @@ def flight_summary(flight, scenario: Scenario, options: RunOptions) -> tuple[dic
                                    "ekf_height_above_pad_m": round(g.ekf_height_m, 2)} for g in flight.ground_strikes],
                "ground_ranges": ranges}
     return settings, summary
+
+
+def _receiver_model(graph_stats: dict) -> str:
+    """The robust graph's GPS error split, as it ended the flight: measured on the fixes, or the given one."""
+    share = graph_stats.get("gps_bias_share")
+    if share is None:
+        return "no bias model"
+    how = ("measured on the fixes against the VIO" if graph_stats.get("gps_model") == "estimated" else
+           "as given (too few fix-to-fix changes to measure it)")
+    return f"slow share {share:.2f} of eph²/epv², {how}; τ {graph_stats.get('gps_bias_tau_s'):g} s"
 
 
 PREDICTION_EVERY_S = 1.0  #: start times of the displacement scores, subsampled (each twin run costs ≈ 3 s of physics)
